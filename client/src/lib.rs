@@ -1,0 +1,1 @@
+//! crumple-client (filled by a later issue)

@@ -1,0 +1,1 @@
+//! crumple-server (filled by a later issue)

@@ -1,0 +1,25 @@
+//! crumple-shared: the deterministic vehicle-damage core that the server and
+//! every client run.
+//!
+//! What it does: loads and validates render meshes ([`mesh`]), builds a car's
+//! coarse control mesh from its convex hull ([`control`]), deforms it with
+//! position-based dynamics with elastic and plastic ranges ([`solver`]),
+//! rebuilds the high-detail mesh with inverse-distance skinning in integer
+//! fixed point ([`skin`]), and steps a world of cars and obstacles at a fixed
+//! tick ([`world`]). The quantised damage state ([`quant`]) is the truth that
+//! goes on the wire; [`digest`] hashes bit patterns so that tests (and peers)
+//! can compare states.
+//!
+//! What it does not do: no sockets, no clock, no OS randomness, no
+//! environment. Time is a tick number and randomness is a seed passed in.
+//! Networking, configuration and logging live in `crumple-server` and
+//! `crumple-client`.
+
+pub mod codec;
+pub mod control;
+pub mod digest;
+pub mod mesh;
+pub mod quant;
+pub mod skin;
+pub mod solver;
+pub mod world;

@@ -1,0 +1,1 @@
+//! skin (in progress)

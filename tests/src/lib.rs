@@ -1,0 +1,1 @@
+//! crumple-tests (filled by a later issue)
