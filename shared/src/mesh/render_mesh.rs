@@ -1,13 +1,65 @@
-//! The render-mesh type.
+//! The render-mesh type and its validating constructor.
 
 use glam::Vec3;
 
+use super::normals::{vertex_normals, VertexTriangles};
+use super::{MeshError, MeshLimits};
+
 /// A triangle mesh in the car's local frame (metres; +X forward, +Y up, +Z
-/// left). Several source objects are merged into one.
+/// left). Several source objects are merged into one. Always valid once
+/// constructed (see [`RenderMesh::new`]).
 #[derive(Clone, Debug, PartialEq)]
 pub struct RenderMesh {
     /// Vertex positions.
     pub positions: Vec<Vec3>,
     /// Triangles as vertex indices (counter-clockwise seen from outside).
     pub triangles: Vec<[u32; 3]>,
+    /// Unit vertex normals, computed by [`super::normals`].
+    pub normals: Vec<Vec3>,
+}
+
+impl RenderMesh {
+    /// Validates positions and triangles and computes normals.
+    pub fn new(
+        positions: Vec<Vec3>,
+        triangles: Vec<[u32; 3]>,
+        limits: &MeshLimits,
+    ) -> Result<Self, MeshError> {
+        if positions.len() > limits.max_vertices as usize {
+            return Err(MeshError::TooManyVertices {
+                count: positions.len(),
+                limit: limits.max_vertices,
+            });
+        }
+        if triangles.is_empty() {
+            return Err(MeshError::NoTriangles);
+        }
+        if let Some(i) = positions.iter().position(|p| !p.is_finite()) {
+            return Err(MeshError::NonFinite { vertex: i });
+        }
+        for (t, tri) in triangles.iter().enumerate() {
+            if let Some(&index) = tri.iter().find(|&&v| v as usize >= positions.len()) {
+                return Err(MeshError::IndexOutOfRange {
+                    triangle: t,
+                    index,
+                    vertex_count: positions.len(),
+                });
+            }
+        }
+        let incidence = VertexTriangles::new(positions.len(), &triangles);
+        let normals = vertex_normals(&positions, &triangles, &incidence);
+        Ok(Self {
+            positions,
+            triangles,
+            normals,
+        })
+    }
+
+    /// Axis-aligned bounds `(min, max)`.
+    pub fn bounds(&self) -> (Vec3, Vec3) {
+        self.positions.iter().fold(
+            (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)),
+            |(lo, hi), p| (lo.min(*p), hi.max(*p)),
+        )
+    }
 }
