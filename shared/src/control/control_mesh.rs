@@ -1,0 +1,99 @@
+//! The control mesh type and its construction.
+
+use glam::Vec3;
+use serde::{Deserialize, Serialize};
+
+use super::error::ControlError;
+use super::{mass, reduce, topology, MAX_CONTROL_POINTS, MIN_CONTROL_POINTS};
+
+/// How to build a control mesh.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ControlParams {
+    /// Number of control points (level of detail).
+    pub points: u32,
+    /// The car's total mass in kg, distributed over the control points.
+    pub total_mass_kg: f32,
+}
+
+impl Default for ControlParams {
+    fn default() -> Self {
+        Self {
+            points: super::DEFAULT_CONTROL_POINTS,
+            total_mass_kg: 1270.0,
+        }
+    }
+}
+
+/// A car's coarse control mesh at rest, in the car's local frame.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ControlMesh {
+    /// Control points at rest.
+    pub rest: Vec<Vec3>,
+    /// The rigid core (the hull's volume centroid).
+    pub core: Vec3,
+    /// Mass of each control point in kg (they sum to the total mass).
+    pub mass: Vec<f32>,
+    /// Surface triangles over the control points (outward winding).
+    pub triangles: Vec<[u32; 3]>,
+    /// Unique surface edges `(a, b)` with `a < b`, ascending.
+    pub edges: Vec<[u32; 2]>,
+    /// Bending pairs: the two opposite corners of the triangles that share an
+    /// edge, `(a, b)` with `a < b`, ascending, without duplicates of `edges`.
+    pub bends: Vec<[u32; 2]>,
+    /// Surface area of the triangulated control hull in m².
+    pub area: f32,
+}
+
+impl ControlMesh {
+    /// Builds the control mesh of a set of points (a render mesh's vertices).
+    pub fn build(points: &[Vec3], params: &ControlParams) -> Result<Self, ControlError> {
+        if !(MIN_CONTROL_POINTS..=MAX_CONTROL_POINTS).contains(&params.points) {
+            return Err(ControlError::PointCount {
+                requested: params.points,
+                min: MIN_CONTROL_POINTS,
+                max: MAX_CONTROL_POINTS,
+            });
+        }
+        if !(params.total_mass_kg.is_finite() && params.total_mass_kg > 0.0) {
+            return Err(ControlError::Mass(params.total_mass_kg));
+        }
+        if let Some(i) = points.iter().position(|p| !p.is_finite()) {
+            return Err(ControlError::Hull(format!("point {i} is not finite")));
+        }
+        let (hull_pts, hull_tris) = parry3d::transformation::try_convex_hull(points)
+            .map_err(|e| ControlError::Hull(format!("{e:?}")))?;
+        let core = mass::hull_centroid(&hull_pts, &hull_tris)
+            .ok_or_else(|| ControlError::Hull("zero volume".into()))?;
+        let rest = reduce::select_points(&hull_pts, &hull_tris, core, params.points as usize);
+        let triangles = topology::triangulate(&rest, core)?;
+        let edges = topology::edges(&triangles, &rest);
+        let bends = topology::bends(&triangles, &edges);
+        let mass = mass::point_masses(&rest, &triangles, core, params.total_mass_kg);
+        let area = triangles
+            .iter()
+            .map(|t| {
+                let [a, b, c] = t.map(|i| rest[i as usize]);
+                0.5 * (b - a).cross(c - a).length()
+            })
+            .sum();
+        Ok(Self {
+            rest,
+            core,
+            mass,
+            triangles,
+            edges,
+            bends,
+            area,
+        })
+    }
+
+    /// Number of control points.
+    pub fn len(&self) -> usize {
+        self.rest.len()
+    }
+
+    /// Whether there are no control points (never true for a built mesh).
+    pub fn is_empty(&self) -> bool {
+        self.rest.is_empty()
+    }
+}

@@ -1,0 +1,22 @@
+//! Control-mesh errors.
+
+/// Why a control mesh could not be built.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ControlError {
+    /// The requested number of control points is outside the supported range.
+    #[error("{requested} control points requested; supported are {min}..={max}")]
+    PointCount {
+        /// What was asked for.
+        requested: u32,
+        /// Fewest allowed.
+        min: u32,
+        /// Most allowed.
+        max: u32,
+    },
+    /// The input points have no 3-D convex hull (too few, flat or non-finite).
+    #[error("the mesh has no 3-D convex hull: {0}")]
+    Hull(String),
+    /// The total mass is not a positive finite number.
+    #[error("total mass {0} kg is not positive and finite")]
+    Mass(f32),
+}

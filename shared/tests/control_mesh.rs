@@ -1,0 +1,96 @@
+//! Control-mesh construction: level of detail, masses, determinism.
+
+use crumple_shared::control::{ControlError, ControlMesh, ControlParams};
+use glam::Vec3;
+
+/// A car-sized ellipsoid-ish point cloud (4.2 x 1.4 x 1.8 m).
+fn blob() -> Vec<Vec3> {
+    let mut pts = Vec::new();
+    for i in 0..40 {
+        for j in 0..20 {
+            let th = i as f32 / 40.0 * std::f32::consts::TAU;
+            let ph = (j as f32 + 0.5) / 20.0 * std::f32::consts::PI;
+            pts.push(Vec3::new(
+                2.1 * ph.sin() * th.cos(),
+                0.7 * ph.cos(),
+                0.9 * ph.sin() * th.sin(),
+            ));
+        }
+    }
+    pts
+}
+
+fn params(points: u32) -> ControlParams {
+    ControlParams {
+        points,
+        total_mass_kg: 1270.0,
+    }
+}
+
+#[test]
+fn builds_requested_level_of_detail() {
+    let pts = blob();
+    for n in [8u32, 12, 60, 250, 1000] {
+        let cm = ControlMesh::build(&pts, &params(n)).unwrap();
+        assert_eq!(cm.len(), n as usize);
+        let m: f32 = cm.mass.iter().sum();
+        assert!((m - 1270.0).abs() < 0.5, "n={n}: mass {m}");
+        assert!(cm.mass.iter().all(|&m| m > 0.0));
+        // A closed triangulation of n points: 2n - 4 triangles, 3n - 6 edges.
+        assert_eq!(cm.triangles.len(), 2 * n as usize - 4, "n={n}");
+        assert_eq!(cm.edges.len(), 3 * n as usize - 6, "n={n}");
+        assert!(!cm.bends.is_empty());
+        assert!(cm.core.length() < 0.05, "core {:?}", cm.core);
+        // Outward winding.
+        for t in &cm.triangles {
+            let [a, b, c] = t.map(|i| cm.rest[i as usize]);
+            let n = (b - a).cross(c - a);
+            assert!(n.dot((a + b + c) / 3.0 - cm.core) > 0.0);
+        }
+    }
+}
+
+#[test]
+fn same_input_same_bits() {
+    let pts = blob();
+    let a = ControlMesh::build(&pts, &params(60)).unwrap();
+    let b = ControlMesh::build(&pts, &params(60)).unwrap();
+    assert_eq!(a, b);
+    let bits = |m: &ControlMesh| -> Vec<u32> {
+        m.rest
+            .iter()
+            .flat_map(|v| v.to_array().map(f32::to_bits))
+            .collect()
+    };
+    assert_eq!(bits(&a), bits(&b));
+}
+
+#[test]
+fn rejects_bad_requests() {
+    let pts = blob();
+    assert!(matches!(
+        ControlMesh::build(&pts, &params(3)),
+        Err(ControlError::PointCount { requested: 3, .. })
+    ));
+    let nan_mass = ControlParams {
+        points: 60,
+        total_mass_kg: f32::NAN,
+    };
+    assert!(matches!(
+        ControlMesh::build(&pts, &nan_mass),
+        Err(ControlError::Mass(_))
+    ));
+    let flat: Vec<Vec3> = (0..50)
+        .map(|i| Vec3::new(i as f32, (i % 7) as f32, 0.0))
+        .collect();
+    assert!(matches!(
+        ControlMesh::build(&flat, &params(60)),
+        Err(ControlError::Hull(_))
+    ));
+    let mut nan = pts.clone();
+    nan[3].x = f32::NAN;
+    assert!(matches!(
+        ControlMesh::build(&nan, &params(60)),
+        Err(ControlError::Hull(_))
+    ));
+}
