@@ -20,6 +20,7 @@ pub mod control;
 pub mod digest;
 pub mod mesh;
 pub mod quant;
+pub mod scenario;
 pub mod skin;
 pub mod solver;
 pub mod world;

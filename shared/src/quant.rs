@@ -67,7 +67,10 @@ mod tests {
         for &m in &[0.0f32, 1e-5, -0.3141, 0.5, 2.0, -3.99] {
             let q = QDisp::from_metres(Vec3::splat(m));
             let back = q.to_metres();
-            assert!((back.x - m).abs() <= DISP_QUANTUM_M * 0.5 + 1e-7, "{m} -> {back}");
+            assert!(
+                (back.x - m).abs() <= DISP_QUANTUM_M * 0.5 + 1e-7,
+                "{m} -> {back}"
+            );
         }
     }
 

@@ -6,11 +6,7 @@ use glam::Vec3;
 
 /// Signed volume of the tetrahedron (o, a, b, c), scalar ops in fixed order.
 fn tet_volume(o: Vec3, a: Vec3, b: Vec3, c: Vec3) -> f64 {
-    let (a, b, c) = (
-        (a - o).as_dvec3(),
-        (b - o).as_dvec3(),
-        (c - o).as_dvec3(),
-    );
+    let (a, b, c) = ((a - o).as_dvec3(), (b - o).as_dvec3(), (c - o).as_dvec3());
     let det = a.x * (b.y * c.z - b.z * c.y) - a.y * (b.x * c.z - b.z * c.x)
         + a.z * (b.x * c.y - b.y * c.x);
     det / 6.0
@@ -19,7 +15,10 @@ fn tet_volume(o: Vec3, a: Vec3, b: Vec3, c: Vec3) -> f64 {
 /// Volume centroid of a closed triangulated hull, or `None` for zero volume.
 pub(super) fn hull_centroid(points: &[Vec3], triangles: &[[u32; 3]]) -> Option<Vec3> {
     let n = points.len() as f64;
-    let mean = points.iter().fold(glam::DVec3::ZERO, |s, p| s + p.as_dvec3()) / n;
+    let mean = points
+        .iter()
+        .fold(glam::DVec3::ZERO, |s, p| s + p.as_dvec3())
+        / n;
     let o = mean.as_vec3();
     let (mut vol, mut acc) = (0.0f64, glam::DVec3::ZERO);
     for t in triangles {

@@ -16,7 +16,10 @@ use super::error::ControlError;
 /// misses (directions closer than float precision) are reported by
 /// [`edges`], which ties them to their neighbours.
 pub(super) fn triangulate(points: &[Vec3], core: Vec3) -> Result<Vec<[u32; 3]>, ControlError> {
-    let dirs: Vec<Vec3> = points.iter().map(|p| (*p - core).normalize_or_zero()).collect();
+    let dirs: Vec<Vec3> = points
+        .iter()
+        .map(|p| (*p - core).normalize_or_zero())
+        .collect();
     let (hull, tris) = parry3d::transformation::try_convex_hull(&dirs)
         .map_err(|e| ControlError::Hull(format!("control triangulation: {e:?}")))?;
     let index: BTreeMap<[u32; 3], u32> = dirs
@@ -24,7 +27,11 @@ pub(super) fn triangulate(points: &[Vec3], core: Vec3) -> Result<Vec<[u32; 3]>, 
         .enumerate()
         .map(|(i, d)| (d.to_array().map(f32::to_bits), i as u32))
         .collect();
-    let map = |v: u32| index.get(&hull[v as usize].to_array().map(f32::to_bits)).copied();
+    let map = |v: u32| {
+        index
+            .get(&hull[v as usize].to_array().map(f32::to_bits))
+            .copied()
+    };
     tris.iter()
         .map(|t| match (map(t[0]), map(t[1]), map(t[2])) {
             (Some(a), Some(b), Some(c)) => Ok([a, b, c]),

@@ -1,0 +1,32 @@
+//! One car in the world: its rigid body, wheels, deformable control mesh and
+//! damage state.
+
+use std::sync::Arc;
+
+use glam::Vec3;
+use rapier3d::control::DynamicRayCastVehicleController;
+use rapier3d::prelude::{ColliderHandle, RigidBodyHandle};
+
+use super::car_model::CarModel;
+use super::damage::DamageState;
+use super::input::CarInput;
+use crate::solver::Deformable;
+
+/// Runtime state of one car.
+pub(super) struct Car {
+    pub(super) model: Arc<CarModel>,
+    pub(super) body: RigidBodyHandle,
+    pub(super) collider: ColliderHandle,
+    pub(super) vehicle: DynamicRayCastVehicleController,
+    pub(super) deform: Deformable,
+    pub(super) input: CarInput,
+    /// Consecutive ticks with settled points and no contact.
+    pub(super) settled_ticks: u32,
+    /// The deformation sleeps: no substeps until something comes near.
+    pub(super) asleep: bool,
+    /// Control points when the collision hull was last rebuilt.
+    pub(super) hull_points: Vec<Vec3>,
+    pub(super) damage: DamageState,
+    /// Points in contact during the last tick.
+    pub(super) contacts: u32,
+}

@@ -1,0 +1,353 @@
+//! One fixed tick of the world.
+
+use glam::Vec3;
+use parry3d::bounding_volume::Aabb;
+use parry3d::math::Pose;
+use rapier3d::prelude::{QueryFilter, SharedShape};
+
+use super::contact::{self, Reaction, Target};
+use super::input::CarInput;
+use super::motion::Motion;
+use super::sim_world::{CarId, World, KIND_CAR, KIND_OBSTACLE};
+
+/// Largest control-point movement before a car's collision hull is rebuilt, m.
+const HULL_REFRESH_M: f32 = 0.01;
+/// Extra margin around a car's swept box in the broad-phase query, m.
+const QUERY_MARGIN_M: f32 = 0.1;
+
+/// What one tick did (for metrics and tests).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct TickStats {
+    /// Cars whose deformation ran substeps.
+    pub deforming_cars: u32,
+    /// Substeps run, summed over cars.
+    pub substeps: u32,
+    /// Control points in contact, summed over cars.
+    pub contacts: u32,
+    /// Control points whose quantised displacement changed.
+    pub changed_points: u32,
+    /// Collision hulls rebuilt.
+    pub hulls_rebuilt: u32,
+}
+
+/// Broad-phase candidates of one car this tick.
+#[derive(Default)]
+struct Candidates {
+    obstacles: Vec<usize>,
+    cars: Vec<usize>,
+}
+
+impl World {
+    /// Advances the world by one tick.
+    ///
+    /// Phases, in order:
+    /// 1. inputs: sanitise and store each named car's input (others keep
+    ///    theirs); wake cars asked to move;
+    /// 2. wheels: ray-cast suspension, drive, brake and steer for cars whose
+    ///    body is awake;
+    /// 3. broad phase: per awake car, obstacles and cars in its swept box;
+    /// 4. islands: cars that may touch each other are solved together;
+    /// 5. deformation: substeps of predict, solve, contacts, finish and
+    ///    bottoming per island, coupled to the car bodies;
+    /// 6. rigid bodies: one rapier step;
+    /// 7. hulls: rebuild collision hulls that the points have left;
+    /// 8. damage: quantise, record changes, put settled cars to sleep.
+    pub fn step(&mut self, inputs: &[(CarId, CarInput)]) -> TickStats {
+        let mut stats = TickStats::default();
+        let dt = self.params.sim.dt;
+
+        // 1. inputs
+        for &(id, input) in inputs {
+            if let Some(car) = self.cars.get_mut(id.0 as usize) {
+                car.input = input.sanitised();
+                if !car.input.is_idle() {
+                    self.physics.bodies[car.body].wake_up(true);
+                }
+            }
+        }
+
+        // 2. wheels
+        for car in &mut self.cars {
+            if self.physics.bodies[car.body].is_sleeping() {
+                continue;
+            }
+            let p = &self.params;
+            for (w, wheel) in car.vehicle.wheels_mut().iter_mut().enumerate() {
+                let front = w < 2;
+                wheel.engine_force = if front {
+                    0.0
+                } else {
+                    car.input.throttle * p.engine_force_n
+                };
+                wheel.brake = car.input.brake * p.brake;
+                wheel.steering = if front {
+                    car.input.steer * p.max_steer_rad
+                } else {
+                    0.0
+                };
+            }
+            let q = self.physics.broad_phase.as_query_pipeline_mut(
+                self.physics.narrow_phase.query_dispatcher(),
+                &mut self.physics.bodies,
+                &mut self.physics.colliders,
+                QueryFilter::exclude_dynamic().exclude_rigid_body(car.body),
+            );
+            car.vehicle.update_vehicle(dt, q);
+        }
+
+        // 3. broad phase
+        let candidates = self.broad_phase(dt);
+
+        // 4. islands
+        let islands = self.islands(&candidates);
+
+        // 5. deformation
+        for island in &islands {
+            self.solve_island(island, &candidates, &mut stats);
+        }
+
+        // 6. rigid bodies
+        self.physics.step();
+
+        // 7. hulls
+        for car in &mut self.cars {
+            let moved = car
+                .deform
+                .positions()
+                .iter()
+                .zip(&car.hull_points)
+                .any(|(p, h)| p.distance_squared(*h) > HULL_REFRESH_M * HULL_REFRESH_M);
+            if !moved {
+                continue;
+            }
+            if let Some(hull) = SharedShape::convex_hull(car.deform.positions()) {
+                self.physics.colliders[car.collider].set_shape(hull);
+                car.hull_points.copy_from_slice(car.deform.positions());
+                stats.hulls_rebuilt += 1;
+            }
+        }
+
+        // 8. damage
+        self.tick += 1;
+        let sim = self.params.sim;
+        for (i, car) in self.cars.iter_mut().enumerate() {
+            if car.asleep {
+                continue;
+            }
+            let active = islands.iter().any(|isl| isl.contains(&i));
+            if active {
+                stats.changed_points += car.damage.update(&car.deform.quantised(), self.tick);
+            }
+            let settled = car.contacts == 0
+                && car
+                    .deform
+                    .velocities()
+                    .iter()
+                    .all(|v| v.length() < sim.sleep_speed_m_s);
+            car.settled_ticks = if settled { car.settled_ticks + 1 } else { 0 };
+            if car.settled_ticks >= sim.sleep_ticks {
+                car.asleep = true;
+                car.deform.freeze();
+            }
+        }
+        self.last_stats = stats;
+        stats
+    }
+
+    /// Phase 3: candidates of every car whose body is awake; a sleeping car
+    /// is found by the moving cars that come near it.
+    fn broad_phase(&self, dt: f32) -> Vec<Candidates> {
+        let mut out: Vec<Candidates> = (0..self.cars.len())
+            .map(|_| Candidates::default())
+            .collect();
+        let query = self.physics.query_pipeline();
+        for (i, car) in self.cars.iter().enumerate() {
+            let rb = &self.physics.bodies[car.body];
+            if rb.is_sleeping() {
+                continue;
+            }
+            let aabb = self.physics.colliders[car.collider].compute_aabb();
+            let sweep = rb.linvel() * dt;
+            let spin = rb.angvel().length() * dt * car.model.half_extents().length();
+            let grow = Vec3::splat(QUERY_MARGIN_M + spin);
+            let swept = Aabb::new(
+                aabb.mins.min(aabb.mins + sweep) - grow,
+                aabb.maxs.max(aabb.maxs + sweep) + grow,
+            );
+            for (_, collider) in query.intersect_aabb_conservative(swept) {
+                let data = collider.user_data;
+                let index = (data & u128::from(u64::MAX)) as usize;
+                if data >> 64 == KIND_OBSTACLE >> 64 {
+                    if overlaps(self.obstacle_aabbs[index], swept) {
+                        out[i].obstacles.push(index);
+                    }
+                } else if data >> 64 == KIND_CAR >> 64 && index != i {
+                    out[i].cars.push(index);
+                }
+            }
+            out[i].obstacles.sort_unstable();
+            out[i].cars.sort_unstable();
+        }
+        // Car contact is symmetric: a sleeping car that a moving car may hit
+        // must take part too.
+        for i in 0..out.len() {
+            for k in 0..out[i].cars.len() {
+                let j = out[i].cars[k];
+                if !out[j].cars.contains(&i) {
+                    out[j].cars.push(i);
+                    out[j].cars.sort_unstable();
+                }
+            }
+        }
+        out
+    }
+
+    /// Phase 4: groups of cars to deform together (ascending), from the
+    /// cars that are awake or have candidates.
+    fn islands(&self, candidates: &[Candidates]) -> Vec<Vec<usize>> {
+        let n = self.cars.len();
+        let mut parent: Vec<usize> = (0..n).collect();
+        fn find(parent: &mut [usize], mut i: usize) -> usize {
+            while parent[i] != i {
+                parent[i] = parent[parent[i]];
+                i = parent[i];
+            }
+            i
+        }
+        for (i, c) in candidates.iter().enumerate() {
+            for &j in &c.cars {
+                let (a, b) = (find(&mut parent, i), find(&mut parent, j));
+                if a != b {
+                    parent[a.max(b)] = a.min(b);
+                }
+            }
+        }
+        let mut groups: Vec<Vec<usize>> = vec![Vec::new(); n];
+        for (i, (car, c)) in self.cars.iter().zip(candidates).enumerate() {
+            let wanted = !car.asleep || !c.obstacles.is_empty() || !c.cars.is_empty();
+            if wanted {
+                let root = find(&mut parent, i);
+                groups[root].push(i);
+            }
+        }
+        groups.into_iter().filter(|g| !g.is_empty()).collect()
+    }
+
+    /// Phase 5 for one island.
+    fn solve_island(&mut self, island: &[usize], candidates: &[Candidates], stats: &mut TickStats) {
+        let sim = self.params.sim;
+        let dt = sim.dt;
+        let mut motions: Vec<Motion> = island
+            .iter()
+            .map(|&i| {
+                let car = &self.cars[i];
+                let rb = &self.physics.bodies[car.body];
+                Motion {
+                    pos: rb.translation(),
+                    rot: *rb.rotation(),
+                    lin: rb.linvel(),
+                    ang: rb.angvel(),
+                    inv_mass: 1.0 / car.model.mass_kg,
+                    inv_inertia: car.model.principal_inertia().recip(),
+                }
+            })
+            .collect();
+        let radius = island
+            .iter()
+            .map(|&i| self.cars[i].model.half_extents().length())
+            .fold(0.0f32, f32::max);
+        let fastest = motions
+            .iter()
+            .map(|m| m.max_point_speed(radius))
+            .fold(0.0f32, f32::max);
+        let needed = (fastest * dt / sim.max_substep_travel_m).ceil() as u32;
+        let substeps = needed.clamp(sim.substeps, sim.max_substeps);
+        let h = dt / substeps as f32;
+        let start: Vec<Motion> = motions.clone();
+        let mut touched = vec![0u32; island.len()];
+        let mut reactions: Vec<Reaction> = Vec::new();
+        let static_targets: Vec<Vec<Target<'_>>> = island
+            .iter()
+            .map(|&i| {
+                candidates[i]
+                    .obstacles
+                    .iter()
+                    .map(|&o| {
+                        let col = &self.physics.colliders[self.obstacle_colliders[o]];
+                        let (min, max) = self.obstacle_aabbs[o];
+                        Target {
+                            shape: col.shape(),
+                            pose: *col.position(),
+                            min,
+                            max,
+                            car: None,
+                        }
+                    })
+                    .collect()
+            })
+            .collect();
+        let cars = &mut self.cars;
+        let colliders = &self.physics.colliders;
+        for _ in 0..substeps {
+            for (k, &i) in island.iter().enumerate() {
+                motions[k].advance(h);
+                cars[i].deform.predict(h);
+                cars[i].deform.solve(h, &sim);
+            }
+            for (k, &i) in island.iter().enumerate() {
+                let mut targets: Vec<Target<'_>> = Vec::new();
+                for &j in &candidates[i].cars {
+                    let Some(kj) = island.iter().position(|&x| x == j) else {
+                        continue;
+                    };
+                    let shape = colliders[cars[j].collider].shape();
+                    let pose = Pose::from_parts(motions[kj].pos, motions[kj].rot);
+                    let aabb = shape.compute_aabb(&pose);
+                    targets.push(Target {
+                        shape,
+                        pose,
+                        min: aabb.mins,
+                        max: aabb.maxs,
+                        car: Some(kj),
+                    });
+                }
+                let all: Vec<&Target<'_>> =
+                    static_targets[k].iter().chain(targets.iter()).collect();
+                let deform = &mut cars[i].deform;
+                touched[k] +=
+                    contact::project_points(deform, &mut motions[k], &all, h, &mut reactions);
+                let clamped = deform.finish(h, &sim);
+                if clamped {
+                    contact::resolve_bottoming(deform, &mut motions[k], &all, h, &mut reactions);
+                }
+                for r in reactions.drain(..) {
+                    motions[r.car].apply_impulse(r.impulse, r.at);
+                }
+            }
+        }
+        for (k, &i) in island.iter().enumerate() {
+            let car = &mut cars[i];
+            car.contacts = touched[k];
+            stats.contacts += touched[k];
+            stats.substeps += substeps;
+            stats.deforming_cars += 1;
+            car.asleep = false;
+            if touched[k] == 0 && motions[k].lin == start[k].lin && motions[k].ang == start[k].ang {
+                continue;
+            }
+            // Hand the coupled motion back to rapier: velocities as they
+            // ended, and the pose placed so that rapier's own integration
+            // over the tick lands where the substeps did.
+            let m = motions[k];
+            let rb = &mut self.physics.bodies[car.body];
+            let pre_rot = (glam::Quat::from_scaled_axis(-m.ang * dt) * m.rot).normalize();
+            rb.set_position(Pose::from_parts(m.pos - m.lin * dt, pre_rot), true);
+            rb.set_linvel(m.lin, true);
+            rb.set_angvel(m.ang, true);
+        }
+    }
+}
+
+fn overlaps((min, max): (Vec3, Vec3), b: Aabb) -> bool {
+    min.cmple(b.maxs).all() && max.cmpge(b.mins).all()
+}
