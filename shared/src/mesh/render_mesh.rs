@@ -3,6 +3,7 @@
 use glam::Vec3;
 
 use super::normals::{vertex_normals, VertexTriangles};
+use super::validate::{check_volume, drop_zero_area};
 use super::{MeshError, MeshLimits};
 
 /// A triangle mesh in the car's local frame (metres; +X forward, +Y up, +Z
@@ -20,6 +21,13 @@ pub struct RenderMesh {
 
 impl RenderMesh {
     /// Validates positions and triangles and computes normals.
+    ///
+    /// Checks, in this order: the vertex limit, at least one triangle, finite
+    /// coordinates, indices in range. Then triangles that repeat a vertex or
+    /// have zero area are dropped (see [`super::validate`]; vertices are
+    /// kept), and the mesh must span a volume ([`MeshError::Degenerate`]:
+    /// not flat within [`super::validate::FLAT_TOLERANCE_M`], a convex hull
+    /// that parry3d can build and that has volume). Never panics.
     pub fn new(
         positions: Vec<Vec3>,
         triangles: Vec<[u32; 3]>,
@@ -46,13 +54,26 @@ impl RenderMesh {
                 });
             }
         }
+        let triangles = drop_zero_area(&positions, triangles);
+        if triangles.is_empty() {
+            return Err(MeshError::Degenerate {
+                reason: super::Degeneracy::ZeroAreaTriangles,
+            });
+        }
+        check_volume(&positions).map_err(|reason| MeshError::Degenerate { reason })?;
+        Ok(Self::from_valid(positions, triangles))
+    }
+
+    /// Builds a mesh from parts known to be valid (generated or derived from
+    /// a valid mesh), computing only the normals.
+    pub(super) fn from_valid(positions: Vec<Vec3>, triangles: Vec<[u32; 3]>) -> Self {
         let incidence = VertexTriangles::new(positions.len(), &triangles);
         let normals = vertex_normals(&positions, &triangles, &incidence);
-        Ok(Self {
+        Self {
             positions,
             triangles,
             normals,
-        })
+        }
     }
 
     /// Axis-aligned bounds `(min, max)`.
