@@ -1,5 +1,7 @@
 //! The embedded default car and midpoint subdivision.
 
+#![allow(clippy::unwrap_used)] // tests may unwrap
+
 use std::collections::BTreeSet;
 
 use crumple_shared::mesh::{default_car, MeshLimits, RenderMesh, DEFAULT_CAR_MASS_KG};
@@ -52,6 +54,7 @@ fn default_car_size_and_counts() {
     let (v, t) = (car.positions.len(), car.triangles.len());
     eprintln!("default car: {v} vertices, {t} triangles");
     assert!((5_000..=20_000).contains(&v), "{v} vertices");
+    assert_eq!((v, t), (10_954, 21_888), "as documented on default_car()");
     assert_eq!(car.normals.len(), v);
     let (lo, hi) = car.bounds();
     let size = hi - lo;

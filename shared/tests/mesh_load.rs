@@ -1,6 +1,8 @@
 //! Loading OBJ, glTF and GLB files: merging, triangulation, node
 //! transforms, axis conversion, recentring.
 
+#![allow(clippy::unwrap_used)] // tests may unwrap
+
 use std::path::Path;
 
 use crumple_shared::mesh::{

@@ -1,5 +1,7 @@
 //! Bad-input cases: every one returns its typed error, none panics.
 
+#![allow(clippy::unwrap_used)] // tests may unwrap
+
 use std::path::Path;
 
 use crumple_shared::mesh::{
@@ -311,4 +313,10 @@ fn every_error_has_a_message() {
     )
     .unwrap_err();
     assert!(e.to_string().contains("limit of 1"));
+}
+
+#[test]
+fn mesh_error_is_send_sync_static() {
+    fn check<T: std::error::Error + Send + Sync + 'static>() {}
+    check::<MeshError>();
 }

@@ -31,6 +31,9 @@ pub(super) fn parse(bytes: &[u8], path: &Path) -> Result<(Vec<Vec3>, Vec<[u32; 3
 }
 
 fn parse_unguarded(bytes: &[u8], path: &Path) -> Result<(Vec<Vec3>, Vec<[u32; 3]>), MeshError> {
+    // tobj has more fields behind its `merging`/`reordering` features, which
+    // feature unification may switch on: keep the struct update.
+    #[allow(clippy::needless_update)]
     let options = tobj::LoadOptions {
         single_index: true,
         triangulate: true,

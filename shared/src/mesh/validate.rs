@@ -78,7 +78,7 @@ pub(super) fn check_volume(positions: &[Vec3]) -> Result<(), Degeneracy> {
             (lo.min(h), hi.max(h))
         });
     let thickness = hi - lo;
-    if !(thickness >= eps) {
+    if thickness.is_nan() || thickness < eps {
         return Err(Degeneracy::Flat {
             thickness: thickness as f32,
         });
@@ -90,7 +90,7 @@ pub(super) fn check_volume(positions: &[Vec3]) -> Result<(), Degeneracy> {
     // A solid of extent L that is nowhere thicker than the tolerance holds
     // at most about eps * L^2 of volume; require more than a sixth of that.
     let min_volume = eps * extent * extent / 6.0;
-    if !(volume > min_volume) {
+    if volume.is_nan() || volume <= min_volume {
         return Err(Degeneracy::ZeroVolume {
             volume: volume as f32,
         });
