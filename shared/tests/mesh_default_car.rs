@@ -49,7 +49,7 @@ fn digest(m: &RenderMesh) -> Vec<u32> {
 }
 
 #[test]
-fn default_car_size_and_counts() {
+fn mesh_default_car_size_and_counts() {
     let car = default_car();
     let (v, t) = (car.positions.len(), car.triangles.len());
     eprintln!("default car: {v} vertices, {t} triangles");
@@ -71,7 +71,7 @@ fn default_car_size_and_counts() {
 }
 
 #[test]
-fn default_car_is_valid_closed_and_outward() {
+fn mesh_default_car_is_valid_closed_and_outward() {
     let car = default_car();
     // Passes full validation unchanged (no triangle dropped).
     let again = RenderMesh::new(
@@ -98,7 +98,7 @@ fn default_car_is_valid_closed_and_outward() {
 }
 
 #[test]
-fn default_car_looks_like_a_car() {
+fn mesh_default_car_looks_like_a_car() {
     let car = default_car();
     let (lo, _) = car.bounds();
     let ground = lo.y;
@@ -138,7 +138,7 @@ fn default_car_looks_like_a_car() {
 }
 
 #[test]
-fn default_car_is_deterministic_and_cheap() {
+fn mesh_default_car_is_deterministic_and_cheap() {
     let a = default_car();
     let b = default_car();
     assert_eq!(digest(&a), digest(&b));
@@ -153,7 +153,7 @@ fn default_car_is_deterministic_and_cheap() {
 }
 
 #[test]
-fn subdivision_counts_and_bounds() {
+fn mesh_subdivision_counts_and_bounds() {
     let car = default_car();
     let e = edges(&car).len();
     let s = car.subdivided();
@@ -176,7 +176,7 @@ fn subdivision_counts_and_bounds() {
 }
 
 #[test]
-fn subdivision_of_a_tetrahedron() {
+fn mesh_subdivision_of_a_tetrahedron() {
     let p = vec![Vec3::ZERO, Vec3::X, Vec3::Y, Vec3::Z];
     let t = vec![[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]];
     let m = RenderMesh::new(p, t, &MeshLimits::default()).unwrap();
@@ -197,7 +197,7 @@ fn subdivision_of_a_tetrahedron() {
 }
 
 #[test]
-fn subdivided_to_benchmark_size() {
+fn mesh_subdivided_to_benchmark_size() {
     let car = default_car();
     let big = car.subdivided_to(900_000);
     eprintln!(

@@ -62,7 +62,7 @@ f 10 12 16 14
 ";
 
 #[test]
-fn obj_two_objects_merged_and_triangulated() {
+fn mesh_obj_two_objects_merged_and_triangulated() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("two.obj");
     std::fs::write(&path, TWO_CUBES_OBJ).unwrap();
@@ -81,7 +81,7 @@ fn obj_two_objects_merged_and_triangulated() {
 }
 
 #[test]
-fn obj_recentred_by_default() {
+fn mesh_obj_recentred_by_default() {
     let m = load_obj_bytes(TWO_CUBES_OBJ.as_bytes(), &LoadOptions::default()).unwrap();
     let (lo, hi) = m.bounds();
     assert_eq!(lo, Vec3::new(-2.0, -0.5, -0.5));
@@ -89,7 +89,7 @@ fn obj_recentred_by_default() {
 }
 
 #[test]
-fn z_up_conversion() {
+fn mesh_z_up_conversion() {
     // A box 4 long (X), 2 wide (Y in the Z-up source), 1 high (Z).
     let obj = "v 0 0 0\nv 4 0 0\nv 0 2 0\nv 4 2 0\nv 0 0 1\nv 4 0 1\nv 0 2 1\nv 4 2 1\n\
 f 1 3 4 2\nf 5 6 8 7\nf 1 2 6 5\nf 3 7 8 4\nf 1 5 7 3\nf 2 4 8 6\n";
@@ -222,7 +222,7 @@ fn check_scene(m: &RenderMesh) {
 }
 
 #[test]
-fn gltf_with_data_uri_and_node_transforms() {
+fn mesh_gltf_with_data_uri_and_node_transforms() {
     let (b, idx_off, tet_off, len) = buffer();
     let uri = format!("data:application/octet-stream;base64,{}", base64(&b));
     let json = gltf_json(Some(uri), len, idx_off, tet_off);
@@ -235,7 +235,7 @@ fn gltf_with_data_uri_and_node_transforms() {
 }
 
 #[test]
-fn gltf_with_external_buffer() {
+fn mesh_gltf_with_external_buffer() {
     let (b, idx_off, tet_off, len) = buffer();
     let dir = tempfile::tempdir().unwrap();
     std::fs::write(dir.path().join("scene.bin"), &b).unwrap();
@@ -277,7 +277,7 @@ fn glb(json: &str, bin: &[u8]) -> Vec<u8> {
 }
 
 #[test]
-fn glb_loads() {
+fn mesh_glb_loads() {
     let (b, idx_off, tet_off, len) = buffer();
     let bytes = glb(&gltf_json(None, len, idx_off, tet_off), &b);
     let dir = tempfile::tempdir().unwrap();
@@ -293,7 +293,7 @@ fn glb_loads() {
 }
 
 #[test]
-fn gltf_accessor_past_buffer_is_refused() {
+fn mesh_gltf_accessor_past_buffer_is_refused() {
     let (b, idx_off, tet_off, len) = buffer();
     let json = gltf_json(None, len, idx_off, tet_off).replace(r#""count": 36"#, r#""count": 3600"#);
     let e = load_gltf_bytes(&glb(&json, &b), &no_recentre());
@@ -309,7 +309,7 @@ fn gltf_accessor_past_buffer_is_refused() {
 }
 
 #[test]
-fn gltf_mirrored_node_keeps_outward_winding() {
+fn mesh_gltf_mirrored_node_keeps_outward_winding() {
     let (b, idx_off, tet_off, len) = buffer();
     let json = gltf_json(None, len, idx_off, tet_off)
         .replace(r#""scale": [2, 2, 2]"#, r#""scale": [-2, 2, 2]"#)
@@ -320,7 +320,7 @@ fn gltf_mirrored_node_keeps_outward_winding() {
 }
 
 #[test]
-fn loaded_files_need_no_network_path() {
+fn mesh_loaded_files_need_no_network_path() {
     // Sanity: Path-based and byte-based loaders agree for OBJ.
     let dir = tempfile::tempdir().unwrap();
     let p = dir.path().join("a.obj");

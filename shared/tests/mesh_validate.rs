@@ -40,7 +40,7 @@ fn write(dir: &Path, name: &str, bytes: &[u8]) -> std::path::PathBuf {
 }
 
 #[test]
-fn cube_is_valid_with_outward_normals() {
+fn mesh_cube_is_valid_with_outward_normals() {
     let (p, t) = cube();
     let m = RenderMesh::new(p, t, &MeshLimits::default()).unwrap();
     for (p, n) in m.positions.iter().zip(&m.normals) {
@@ -49,7 +49,7 @@ fn cube_is_valid_with_outward_normals() {
 }
 
 #[test]
-fn no_triangles() {
+fn mesh_no_triangles() {
     let (p, _) = cube();
     assert!(matches!(
         RenderMesh::new(p, vec![], &MeshLimits::default()),
@@ -60,7 +60,7 @@ fn no_triangles() {
 }
 
 #[test]
-fn nan_and_inf_coordinates() {
+fn mesh_nan_and_inf_coordinates() {
     for bad in [f32::NAN, f32::INFINITY, f32::NEG_INFINITY] {
         let (mut p, t) = cube();
         p[5].y = bad;
@@ -78,7 +78,7 @@ fn nan_and_inf_coordinates() {
 }
 
 #[test]
-fn index_out_of_range() {
+fn mesh_index_out_of_range() {
     let (p, mut t) = cube();
     t[3] = [0, 1, 8];
     assert!(matches!(
@@ -105,7 +105,7 @@ fn index_out_of_range() {
 }
 
 #[test]
-fn too_many_vertices() {
+fn mesh_too_many_vertices() {
     let (p, t) = cube();
     let limits = MeshLimits {
         max_vertices: 7,
@@ -166,6 +166,21 @@ fn flat_mesh_is_degenerate() {
 
 #[test]
 fn collinear_and_point_meshes_are_degenerate() {
+    let point = vec![
+        Vec3::ONE,
+        Vec3::ONE + Vec3::splat(1e-6),
+        Vec3::ONE - Vec3::X * 1e-5,
+    ];
+    let e = RenderMesh::new(point, vec![[0, 1, 2]], &MeshLimits::default());
+    assert!(
+        matches!(
+            e,
+            Err(MeshError::Degenerate {
+                reason: Degeneracy::Point { .. } | Degeneracy::ZeroAreaTriangles
+            })
+        ),
+        "{e:?}"
+    );
     let line = vec![
         Vec3::ZERO,
         Vec3::X,
@@ -185,7 +200,7 @@ fn collinear_and_point_meshes_are_degenerate() {
 }
 
 #[test]
-fn zero_area_triangles_are_dropped() {
+fn mesh_zero_area_triangles_are_dropped() {
     let (mut p, mut t) = cube();
     p.push(Vec3::new(0.5, 0.0, 0.0)); // 8: on edge 0-1
     t.push([0, 1, 8]); // collinear: zero area
@@ -208,7 +223,7 @@ fn zero_area_triangles_are_dropped() {
 }
 
 #[test]
-fn missing_file_is_io_error_with_path() {
+fn mesh_missing_file_is_io_error_with_path() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("nope.obj");
     match load_mesh(&path, &LoadOptions::default()) {
@@ -223,7 +238,7 @@ fn missing_file_is_io_error_with_path() {
 }
 
 #[test]
-fn garbage_files_are_parse_errors() {
+fn mesh_garbage_files_are_parse_errors() {
     let dir = tempfile::tempdir().unwrap();
     let garbage: Vec<u8> = (0u32..4096)
         .map(|i| (i.wrapping_mul(2_654_435_761) >> 13) as u8)
@@ -251,7 +266,7 @@ fn garbage_files_are_parse_errors() {
 }
 
 #[test]
-fn hostile_obj_indices_do_not_panic() {
+fn mesh_hostile_obj_indices_do_not_panic() {
     // tobj computes `vt * 2 + 1` unchecked; must come back as an error.
     let obj = format!("{CUBE_OBJ}vt 0 0\nf 1/9223372036854775807 2/1 3/1\n");
     let e = load_obj_bytes(obj.as_bytes(), &LoadOptions::default());
@@ -262,7 +277,7 @@ fn hostile_obj_indices_do_not_panic() {
 }
 
 #[test]
-fn unknown_extension() {
+fn mesh_unknown_extension() {
     let dir = tempfile::tempdir().unwrap();
     for name in ["car.stl", "car", "car.obj.bak"] {
         let p = write(dir.path(), name, CUBE_OBJ.as_bytes());
@@ -277,7 +292,7 @@ fn unknown_extension() {
 }
 
 #[test]
-fn file_too_large() {
+fn mesh_file_too_large() {
     let dir = tempfile::tempdir().unwrap();
     let p = write(dir.path(), "cube.obj", CUBE_OBJ.as_bytes());
     let opts = LoadOptions {
@@ -301,7 +316,7 @@ fn file_too_large() {
 }
 
 #[test]
-fn every_error_has_a_message() {
+fn mesh_every_error_has_a_message() {
     let (p, t) = cube();
     let e = RenderMesh::new(
         p,
