@@ -10,7 +10,7 @@ use serde::{Deserialize, Serialize};
 use crate::digest::Digest;
 use crate::mesh::RenderMesh;
 use crate::quant::QDisp;
-use crate::solver::SimParams;
+use crate::solver::{MaterialTable, SimParams};
 use crate::world::{CarId, CarInput, CarModel, Obstacle, Spawn, World, WorldError, WorldParams};
 
 /// What the car hits.
@@ -29,7 +29,7 @@ pub enum Barrier {
 }
 
 /// A crash scene.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct CrashConfig {
     /// Impact speed, km/h.
     pub speed_kmh: f32,
@@ -43,6 +43,8 @@ pub struct CrashConfig {
     pub barrier: Barrier,
     /// Gap between the car's nose and the barrier at the start, m.
     pub gap_m: f32,
+    /// The car's materials (steel body, plastic bumper by default).
+    pub materials: MaterialTable,
 }
 
 impl Default for CrashConfig {
@@ -54,6 +56,7 @@ impl Default for CrashConfig {
             sim: SimParams::default(),
             barrier: Barrier::Wall,
             gap_m: 0.5,
+            materials: MaterialTable::default(),
         }
     }
 }
@@ -98,7 +101,9 @@ const SETTLE_S: f32 = 6.0;
 
 /// Runs a crash scene on a render mesh.
 pub fn run_crash(mesh: &RenderMesh, cfg: &CrashConfig) -> Result<CrashReport, WorldError> {
-    let model = Arc::new(CarModel::new(mesh, cfg.control_points, cfg.mass_kg)?);
+    let mut model = CarModel::new(mesh, cfg.control_points, cfg.mass_kg)?;
+    model.table = cfg.materials.clone();
+    let model = Arc::new(model);
     let mut world = World::new(WorldParams {
         sim: cfg.sim,
         ..WorldParams::default()

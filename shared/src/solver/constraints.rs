@@ -17,13 +17,13 @@ pub enum ConstraintKind {
     Bend,
 }
 
-/// One distance constraint between points `a` and `b` (`b` may be the core,
-/// whose index is the number of control points).
+/// One distance constraint between points `a` and `b` (`b` may be one of the
+/// core's anchors, whose indices follow the control points).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Constraint {
     /// First point.
     pub a: u32,
-    /// Second point (or the core).
+    /// Second point (or a core anchor).
     pub b: u32,
     /// What it models.
     pub kind: ConstraintKind,
@@ -35,6 +35,8 @@ pub struct Constraint {
     pub stiffness: f32,
     /// Elastic limit as a strain of the current rest length.
     pub yield_strain: f32,
+    /// Elastic limit as a length change, m (the larger limit applies).
+    pub elastic_limit_m: f32,
     /// Break strain relative to `original` (infinite: never).
     pub break_strain: f32,
     /// Whether it has broken (it then exerts nothing).
@@ -46,13 +48,42 @@ fn mix(a: &Material, b: &Material) -> Material {
     Material {
         modulus_pa: 0.5 * (a.modulus_pa + b.modulus_pa),
         yield_strain: 0.5 * (a.yield_strain + b.yield_strain),
+        elastic_limit_m: 0.5 * (a.elastic_limit_m + b.elastic_limit_m),
         break_strain: a.break_strain.min(b.break_strain),
         bend_factor: 0.5 * (a.bend_factor + b.bend_factor),
     }
 }
 
+/// Number of anchor points of the rigid core.
+pub(super) const ANCHORS: usize = 7;
+
+/// The rigid core's anchor points: its centre and one point on each side of
+/// it along every axis, at a quarter of the control points' extent. Tying
+/// points to a rigid frame rather than to a single centre leaves the shell
+/// no free rotation about the core (a zero-energy mode of point-to-centre
+/// distance constraints).
+pub(super) fn core_anchors(cm: &ControlMesh) -> [glam::Vec3; ANCHORS] {
+    use glam::Vec3;
+    let (lo, hi) = cm.rest.iter().fold(
+        (Vec3::splat(f32::MAX), Vec3::splat(f32::MIN)),
+        |(lo, hi), p| (lo.min(*p), hi.max(*p)),
+    );
+    let q = (hi - lo) * 0.25;
+    let c = cm.core;
+    [
+        c,
+        c + Vec3::X * q.x,
+        c - Vec3::X * q.x,
+        c + Vec3::Y * q.y,
+        c - Vec3::Y * q.y,
+        c + Vec3::Z * q.z,
+        c - Vec3::Z * q.z,
+    ]
+}
+
 /// Builds every constraint of a control mesh in a fixed order: edges,
-/// radials, then bends (if enabled).
+/// radials (each point to the core centre and its two nearest axis
+/// anchors), then bends (if enabled).
 pub(super) fn build(
     cm: &ControlMesh,
     materials: &[MaterialId],
@@ -63,9 +94,10 @@ pub(super) fn build(
     // Effective cross-section per point: the car's overall stiffness is then
     // independent of the level of detail.
     let section = cm.area / n as f32;
+    let anchors = core_anchors(cm);
     let pos = |i: u32| {
-        if i == n {
-            cm.core
+        if i >= n {
+            anchors[(i - n) as usize]
         } else {
             cm.rest[i as usize]
         }
@@ -86,6 +118,7 @@ pub(super) fn build(
             original: len,
             stiffness: m.modulus_pa * section / len * factor,
             yield_strain: m.yield_strain,
+            elastic_limit_m: m.elastic_limit_m,
             break_strain: m.break_strain,
             broken: false,
         }
@@ -96,6 +129,14 @@ pub(super) fn build(
     }
     for i in 0..n {
         out.push(make(i, n, ConstraintKind::Radial, *mat(i)));
+        let p = pos(i);
+        let mut axis: Vec<(f32, u32)> = (1..ANCHORS as u32)
+            .map(|k| (p.distance_squared(anchors[k as usize]), n + k))
+            .collect();
+        axis.sort_by(|x, y| x.0.total_cmp(&y.0).then(x.1.cmp(&y.1)));
+        for &(_, anchor) in axis.iter().take(2) {
+            out.push(make(i, anchor, ConstraintKind::Radial, *mat(i)));
+        }
     }
     if bending {
         for &[a, b] in &cm.bends {

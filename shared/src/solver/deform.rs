@@ -36,13 +36,15 @@ pub enum DeformError {
     Material(usize),
 }
 
-/// Deformation state of one car, in its local frame. Index `len()` is the
-/// rigid core: it has no inverse mass and never moves.
+/// Deformation state of one car, in its local frame. Indices from `len()` on
+/// are the rigid core's anchors: they have no inverse mass and never move.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Deformable {
     rest: Vec<Vec3>,
     pos: Vec<Vec3>,
     prev: Vec<Vec3>,
+    /// Positions after [`Deformable::predict`], before the constraints.
+    pred: Vec<Vec3>,
     vel: Vec<Vec3>,
     inv_mass: Vec<f32>,
     max_deviation: Vec<f32>,
@@ -69,13 +71,14 @@ impl Deformable {
             return Err(DeformError::Material(i));
         }
         let mut pos = cm.rest.clone();
-        pos.push(cm.core);
+        pos.extend(constraints::core_anchors(cm));
         let mut inv_mass: Vec<f32> = cm.mass.iter().map(|m| 1.0 / m).collect();
-        inv_mass.push(0.0);
+        inv_mass.resize(pos.len(), 0.0);
         let constraints = constraints::build(cm, materials, table, params.bending);
         Ok(Self {
             rest: cm.rest.clone(),
             prev: pos.clone(),
+            pred: pos.clone(),
             vel: vec![Vec3::ZERO; pos.len()],
             pos,
             inv_mass,
@@ -137,6 +140,13 @@ impl Deformable {
         &self.constraints
     }
 
+    /// How far the constraints moved point `i` in this substep (after
+    /// [`Deformable::solve`]): `m·Δx/h²` is the force the structure exerts on
+    /// the point.
+    pub fn structural_push(&self, i: usize) -> Vec3 {
+        self.pos[i] - self.pred[i]
+    }
+
     /// Moves point `i` to `p` (a contact correction). Non-finite input is ignored.
     pub fn set_position(&mut self, i: usize, p: Vec3) {
         if i < self.rest.len() && p.is_finite() {
@@ -151,6 +161,7 @@ impl Deformable {
         for (p, v) in self.pos[..n].iter_mut().zip(&self.vel[..n]) {
             *p += *v * h;
         }
+        self.pred.copy_from_slice(&self.pos);
         self.lambda.iter_mut().for_each(|l| *l = 0.0);
     }
 
@@ -213,11 +224,11 @@ impl Deformable {
                 continue;
             }
             let len = self.pos[c.a as usize].distance(self.pos[c.b as usize]);
-            let strain = (len - c.rest) / c.rest;
-            if strain > c.yield_strain {
-                c.rest = len / (1.0 + c.yield_strain);
-            } else if strain < -c.yield_strain {
-                c.rest = (len / (1.0 - c.yield_strain)).max(1e-4);
+            let limit = (c.yield_strain * c.rest).max(c.elastic_limit_m);
+            if len - c.rest > limit {
+                c.rest = len - limit;
+            } else if c.rest - len > limit {
+                c.rest = (len + limit).max(1e-4);
             }
             if ((len - c.original) / c.original).abs() > c.break_strain {
                 c.broken = true;
@@ -227,37 +238,7 @@ impl Deformable {
         for i in 0..n {
             self.vel[i] = (self.pos[i] - self.prev[i]) * (keep / h);
         }
-        self.remove_spin();
         clamped
-    }
-
-    /// Removes the rigid rotation of the points about the core from their
-    /// velocities. Distance constraints to a single core point cannot resist
-    /// a rotation of the whole shell (a null space); the car's rotation
-    /// belongs to its rigid body, so the shell keeps no angular momentum of
-    /// its own relative to the body.
-    fn remove_spin(&mut self) {
-        let n = self.rest.len();
-        let core = self.pos[n];
-        let mut momentum = Vec3::ZERO;
-        let mut inertia = glam::Mat3::ZERO;
-        for i in 0..n {
-            let m = 1.0 / self.inv_mass[i];
-            let r = self.pos[i] - core;
-            momentum += r.cross(self.vel[i]) * m;
-            let rr = r.dot(r);
-            inertia += (glam::Mat3::from_diagonal(Vec3::splat(rr))
-                - glam::Mat3::from_cols(r * r.x, r * r.y, r * r.z))
-                * m;
-        }
-        if inertia.determinant().abs() < 1e-12 {
-            return;
-        }
-        let omega = inertia.inverse() * momentum;
-        for i in 0..n {
-            let r = self.pos[i] - core;
-            self.vel[i] -= omega.cross(r);
-        }
     }
 
     /// Stops all relative motion (used when a car falls asleep).

@@ -20,6 +20,11 @@ pub struct Material {
     pub modulus_pa: f32,
     /// Strain at the elastic limit; beyond it the rest length follows (plastic).
     pub yield_strain: f32,
+    /// Smallest elastic change of length, m: a constraint yields only beyond
+    /// both `yield_strain` and this. It keeps short constraints (fine levels
+    /// of detail, short bumper edges) from yielding under a knock that a real
+    /// panel shrugs off.
+    pub elastic_limit_m: f32,
     /// Strain (from the original length) at which a constraint breaks;
     /// infinite for never.
     pub break_strain: f32,
@@ -30,17 +35,19 @@ pub struct Material {
 impl Material {
     /// Pressed steel body panels and structure (default).
     pub const STEEL: Self = Self {
-        modulus_pa: 9.0e6,
-        yield_strain: 0.008,
+        modulus_pa: 1.2e6,
+        yield_strain: 0.012,
+        elastic_limit_m: 0.02,
         break_strain: f32::INFINITY,
         bend_factor: 0.1,
     };
 
-    /// A soft plastic bumper zone: a third of the stiffness, a wide elastic
+    /// A soft plastic bumper zone: a seventh of the stiffness, a wide elastic
     /// range (it springs back from small knocks).
     pub const PLASTIC_BUMPER: Self = Self {
-        modulus_pa: 3.0e6,
-        yield_strain: 0.04,
+        modulus_pa: 0.19e6,
+        yield_strain: 0.08,
+        elastic_limit_m: 0.06,
         break_strain: 0.5,
         bend_factor: 0.05,
     };
@@ -51,6 +58,8 @@ impl Material {
             && self.modulus_pa > 0.0
             && self.yield_strain.is_finite()
             && self.yield_strain > 0.0
+            && self.elastic_limit_m.is_finite()
+            && self.elastic_limit_m >= 0.0
             && self.break_strain > self.yield_strain
             && self.bend_factor.is_finite()
             && self.bend_factor >= 0.0

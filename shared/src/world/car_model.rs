@@ -80,8 +80,8 @@ impl CarModel {
         )
     }
 
-    /// Wheel hub positions in the car frame: front left, front right, rear
-    /// left, rear right (wheelbase 62 % of the length, track 84 % of the width).
+    /// Wheel hub positions in the car frame: front right, front left, rear
+    /// right, rear left (+Z is the car's right) (wheelbase 62 % of the length, track 84 % of the width).
     pub fn wheel_hubs(&self) -> [Vec3; 4] {
         let (lo, hi) = self.bounds;
         let c = (lo + hi) * 0.5;

@@ -2,9 +2,12 @@
 //!
 //! A control point found inside a static obstacle or another car's hull is
 //! moved to the nearest surface point (a hard, XPBD-style position
-//! constraint). The correction is a crush of the structure in the car frame,
-//! and the momentum it represents (`m·Δx/h`) is applied to the car body at the
-//! point: that is how the structure's resistance decelerates the car. Where
+//! constraint): a crush of the structure in the car frame. The obstacle then
+//! holds the point against the structure, so the force the structure exerts
+//! on the point in this substep (`m·Δx_solve/h²`, its component into the
+//! obstacle) is what the obstacle exerts on the car body, applied at the
+//! point: that is how the structure's resistance decelerates the car (the
+//! points carry no momentum of their own; the body has the car's mass). Where
 //! the deviation clamp leaves a point inside (the structure is crushed solid),
 //! a rigid impulse stops the body's approach at that point instead.
 
@@ -63,14 +66,22 @@ pub(super) fn project_points(
                 continue;
             }
             let delta = proj.point - world;
-            let impulse = delta * (deform.mass(i) / h);
-            motion.apply_impulse(impulse, world);
-            if let Some(car) = t.car {
-                reactions.push(Reaction {
-                    car,
-                    impulse: -impulse,
-                    at: world,
-                });
+            let depth = delta.length();
+            if depth > 0.0 {
+                let n = delta / depth;
+                let push = motion.rot * deform.structural_push(i);
+                let into = -push.dot(n);
+                if into > 0.0 {
+                    let impulse = n * (deform.mass(i) * into / h);
+                    motion.apply_impulse(impulse, world);
+                    if let Some(car) = t.car {
+                        reactions.push(Reaction {
+                            car,
+                            impulse: -impulse,
+                            at: world,
+                        });
+                    }
+                }
             }
             world = proj.point;
             moved = true;
