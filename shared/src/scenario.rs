@@ -176,7 +176,7 @@ pub fn run_crash(mesh: &RenderMesh, cfg: &CrashConfig) -> Result<CrashReport, Wo
             break;
         }
     }
-    Ok(report(&world, car, cfg, deviation_ok, finite, peak_decel)?)
+    report(&world, car, cfg, deviation_ok, finite, peak_decel)
 }
 
 fn report(

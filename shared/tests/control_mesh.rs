@@ -1,5 +1,7 @@
 //! Control-mesh construction: level of detail, masses, determinism.
 
+#![allow(clippy::unwrap_used)] // tests unwrap what they set up
+
 use crumple_shared::control::{ControlError, ControlMesh, ControlParams};
 use glam::Vec3;
 

@@ -1,6 +1,8 @@
 //! Crash behaviour of the default car against rigid barriers (paper
 //! section 5: elastic range, plastic dents, deviation bound).
 
+#![allow(clippy::unwrap_used)] // tests unwrap what they set up
+
 use crumple_shared::mesh::default_car;
 use crumple_shared::scenario::{run_crash, CrashConfig, CrashReport};
 

@@ -2,6 +2,8 @@
 //! 1/30 s, walls, posts, boxes and other cars at random angles): no NaN or
 //! infinity ever, and no control point beyond its deviation bound.
 
+#![allow(clippy::unwrap_used)] // tests unwrap what they set up
+
 use std::sync::Arc;
 
 use crumple_shared::mesh::default_car;

@@ -1,6 +1,8 @@
 //! Determinism of the whole world and a golden digest of the default car's
 //! crash, so that any change in results is seen.
 
+#![allow(clippy::unwrap_used)] // tests unwrap what they set up
+
 use std::sync::Arc;
 
 use crumple_shared::mesh::default_car;

@@ -25,12 +25,12 @@ impl Motion {
     }
 
     /// A car-frame point in world coordinates.
-    pub(super) fn to_world(&self, local: Vec3) -> Vec3 {
+    pub(super) fn to_world(self, local: Vec3) -> Vec3 {
         self.pos + self.rot * local
     }
 
     /// A world point in the car frame.
-    pub(super) fn to_local(&self, world: Vec3) -> Vec3 {
+    pub(super) fn to_local(self, world: Vec3) -> Vec3 {
         self.rot.inverse() * (world - self.pos)
     }
 
