@@ -44,6 +44,11 @@ impl VertexTriangles {
         }
     }
 
+    /// Number of vertices covered.
+    pub fn vertex_count(&self) -> usize {
+        self.offsets.len() - 1
+    }
+
     /// Triangles incident to vertex `v`, ascending.
     pub fn of(&self, v: usize) -> &[u32] {
         &self.triangles[self.offsets[v] as usize..self.offsets[v + 1] as usize]
@@ -79,15 +84,44 @@ pub fn vertex_normal(
     normalise(x, y, z)
 }
 
-/// All vertex normals.
+/// All vertex normals (same bits as [`vertex_normal`] for each vertex; each
+/// face normal is computed once).
 pub fn vertex_normals(
     positions: &[Vec3],
     triangles: &[[u32; 3]],
     incidence: &VertexTriangles,
 ) -> Vec<Vec3> {
+    let mut faces = vec![[0.0f32; 3]; triangles.len()];
+    face_normals_into(positions, triangles, &mut faces);
     (0..positions.len())
-        .map(|v| vertex_normal(positions, triangles, incidence, v))
+        .map(|v| vertex_normal_from_faces(&faces, incidence, v))
         .collect()
+}
+
+/// Writes [`face_normal`] of every triangle into `out` (pairs up to the
+/// shorter of the two slices).
+pub fn face_normals_into(positions: &[Vec3], triangles: &[[u32; 3]], out: &mut [[f32; 3]]) {
+    for (o, &t) in out.iter_mut().zip(triangles) {
+        *o = face_normal(positions, t);
+    }
+}
+
+/// The normal of vertex `v` from precomputed face normals (as written by
+/// [`face_normals_into`]): the same sum in the same order as
+/// [`vertex_normal`], so the same bits.
+pub fn vertex_normal_from_faces(
+    face_normals: &[[f32; 3]],
+    incidence: &VertexTriangles,
+    v: usize,
+) -> Vec3 {
+    let (mut x, mut y, mut z) = (0.0f32, 0.0f32, 0.0f32);
+    for &t in incidence.of(v) {
+        let n = face_normals[t as usize];
+        x += n[0];
+        y += n[1];
+        z += n[2];
+    }
+    normalise(x, y, z)
 }
 
 fn normalise(x: f32, y: f32, z: f32) -> Vec3 {
@@ -115,6 +149,13 @@ mod tests {
         let inc = VertexTriangles::new(4, &t);
         assert_eq!(inc.of(0), &[0, 1, 2]);
         let n = vertex_normals(&p, &t, &inc);
+        for (v, nv) in n.iter().enumerate() {
+            let one = vertex_normal(&p, &t, &inc, v);
+            assert_eq!(
+                one.to_array().map(f32::to_bits),
+                nv.to_array().map(f32::to_bits)
+            );
+        }
         let centre = Vec3::splat(0.25);
         for (pi, ni) in p.iter().zip(&n) {
             assert!((ni.length() - 1.0).abs() < 1e-6);
