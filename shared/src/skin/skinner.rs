@@ -50,6 +50,8 @@ pub struct Skinner {
     weights: SkinWeights,
     acc: Vec<[i32; 3]>,
     disp: Vec<QDisp>,
+    /// `disp` packed for the full kernel.
+    table: Vec<[i64; 2]>,
     positions: Vec<Vec3>,
     normals: Vec<Vec3>,
     faces: Vec<[f32; 3]>,
@@ -120,6 +122,7 @@ impl Skinner {
             incidence,
             acc: vec![[0; 3]; nv],
             disp: zeros.clone(),
+            table: vec![[0; 2]; zeros.len()],
             positions: vec![Vec3::ZERO; nv],
             normals,
             faces,
@@ -141,10 +144,13 @@ impl Skinner {
     pub fn rebuild_full(&mut self, disp: &[QDisp]) -> Result<(), SkinError> {
         self.check(disp)?;
         self.disp.copy_from_slice(disp);
+        for (t, &d) in self.table.iter_mut().zip(disp) {
+            *t = pack(d);
+        }
         let infl = self.weights.influences();
         let k = self.weights.influences_per_vertex();
         let (d, r, a, o) = (
-            &self.disp[..],
+            &self.table[..],
             &self.rest[..],
             &mut self.acc[..],
             &mut self.positions[..],
@@ -331,25 +337,43 @@ fn place(rest: Vec3, acc: [i32; 3]) -> Vec3 {
     )
 }
 
+/// Packs a displacement for the kernel: `x + y * 2^32` (one `i64`, so one
+/// multiply scales both axes) and `z`. Because every partial sum of
+/// `w * x` and `w * y` stays within ±2^30, `sum w * packed` is exactly
+/// `ax + ay * 2^32` and both halves can be recovered (see [`unpack`]).
+#[inline(always)]
+fn pack(d: QDisp) -> [i64; 2] {
+    let [x, y, z] = d.0;
+    [i64::from(x).wrapping_add(i64::from(y) << 32), i64::from(z)]
+}
+
+/// Splits `ax + ay * 2^32` back into `(ax, ay)`.
+#[inline(always)]
+fn unpack(xy: i64) -> (i32, i32) {
+    let ax = xy as i32;
+    let ay = (xy.wrapping_sub(i64::from(ax)) >> 32) as i32;
+    (ax, ay)
+}
+
 /// The full kernel for a compile-time `K` (unrolled inner loop).
 fn full_kernel<const K: usize>(
     infl: &[Influence],
-    disp: &[QDisp],
+    table: &[[i64; 2]],
     rest: &[Vec3],
     acc: &mut [[i32; 3]],
     out: &mut [Vec3],
 ) {
     for (((ch, a), r), o) in infl.chunks_exact(K).zip(acc).zip(rest).zip(out) {
-        let (mut x, mut y, mut z) = (0i32, 0i32, 0i32);
+        let (mut xy, mut z) = (0i64, 0i64);
         for inf in ch {
-            let d = disp[inf.index as usize].0;
-            let w = i32::from(inf.weight);
-            x += w * d[0];
-            y += w * d[1];
-            z += w * d[2];
+            let d = table[inf.index as usize];
+            let w = i64::from(inf.weight);
+            xy = xy.wrapping_add(w.wrapping_mul(d[0]));
+            z = z.wrapping_add(w.wrapping_mul(d[1]));
         }
-        *a = [x, y, z];
-        *o = place(*r, [x, y, z]);
+        let (x, y) = unpack(xy);
+        *a = [x, y, z as i32];
+        *o = place(*r, *a);
     }
 }
 
@@ -357,7 +381,7 @@ fn full_kernel<const K: usize>(
 fn full_kernel_dyn(
     k: usize,
     infl: &[Influence],
-    disp: &[QDisp],
+    table: &[[i64; 2]],
     rest: &[Vec3],
     acc: &mut [[i32; 3]],
     out: &mut [Vec3],
@@ -366,15 +390,15 @@ fn full_kernel_dyn(
         return;
     }
     for (((ch, a), r), o) in infl.chunks_exact(k).zip(acc).zip(rest).zip(out) {
-        let (mut x, mut y, mut z) = (0i32, 0i32, 0i32);
+        let (mut xy, mut z) = (0i64, 0i64);
         for inf in ch {
-            let d = disp[inf.index as usize].0;
-            let w = i32::from(inf.weight);
-            x += w * d[0];
-            y += w * d[1];
-            z += w * d[2];
+            let d = table[inf.index as usize];
+            let w = i64::from(inf.weight);
+            xy = xy.wrapping_add(w.wrapping_mul(d[0]));
+            z = z.wrapping_add(w.wrapping_mul(d[1]));
         }
-        *a = [x, y, z];
-        *o = place(*r, [x, y, z]);
+        let (x, y) = unpack(xy);
+        *a = [x, y, z as i32];
+        *o = place(*r, *a);
     }
 }
