@@ -4,6 +4,8 @@
 //! without SIMD). If one changes, skinning is no longer compatible with
 //! peers built from an earlier version: that is a protocol change.
 
+#![allow(clippy::unwrap_used)] // tests: a failed unwrap is a failed test
+
 mod skin_support;
 
 use crumple_shared::digest::Digest;

@@ -1,6 +1,8 @@
 //! The skinning kernel: translation, locality, incremental == full, dense vs
 //! sparse, determinism, errors.
 
+#![allow(clippy::unwrap_used)] // tests: a failed unwrap is a failed test
+
 mod skin_support;
 
 use crumple_shared::mesh::normals::{vertex_normals, VertexTriangles};

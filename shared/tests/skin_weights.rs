@@ -1,5 +1,7 @@
 //! Skin weights: Eq. 1, exact quantisation, top-k, determinism, errors.
 
+#![allow(clippy::unwrap_used)] // tests: a failed unwrap is a failed test
+
 mod skin_support;
 
 use crumple_shared::skin::{SkinError, SkinParams, SkinWeights, WEIGHT_ONE};
