@@ -7,6 +7,7 @@ use std::sync::Arc;
 
 use crumple_shared::mesh::default_car;
 use crumple_shared::scenario::{run_crash, CrashConfig};
+use crumple_shared::skin::{SkinParams, SkinWeights, Skinner};
 use crumple_shared::world::{CarInput, CarModel, Obstacle, Spawn, World, WorldParams};
 use glam::Vec3;
 
@@ -74,10 +75,35 @@ fn six_hundred_ticks_twice_give_identical_digests() {
 /// Golden digest of the default car's 50 km/h wall crash. If a change to
 /// the core moves any control point by one quantum, this fails: update the
 /// constant only for a change in results that is intended, and say so.
-const GOLDEN_CRASH_50: &str = "0636604ba40d0aa3";
+const GOLDEN_CRASH_50: &str = "ff75da6dbda18f73";
 
+/// Golden digest of the default car's skinned mesh (alpha 4, k 8) after that
+/// crash: the bits every client must rebuild.
+const GOLDEN_MESH_50: &str = "cd31a4f6906efc5d";
+
+// The simulation is deterministic per build (the server runs one binary);
+// glam's scalar-math build rounds differently inside rapier and parry, so the
+// crash goldens hold for the default build. Skinning a given quantised state
+// is bit-exact across builds (tests/skin_golden.rs).
+#[cfg(not(feature = "scalar-math"))]
 #[test]
 fn golden_digest_of_the_default_crash() {
     let r = run_crash(&default_car(), &CrashConfig::default()).unwrap();
     assert_eq!(r.state_digest.to_string(), GOLDEN_CRASH_50);
+}
+
+#[cfg(not(feature = "scalar-math"))]
+#[test]
+fn crash_mesh_full_and_incremental_rebuilds_are_bit_identical_and_golden() {
+    let mesh = default_car();
+    let r = run_crash(&mesh, &CrashConfig::default()).unwrap();
+    let weights = || SkinWeights::compute(&r.rest_points, &mesh.positions, &SkinParams::default());
+    let mut full = Skinner::new(&mesh, weights().unwrap()).unwrap();
+    full.rebuild_full(&r.damage).unwrap();
+    let mut incremental = Skinner::new(&mesh, weights().unwrap()).unwrap();
+    let stats = incremental.update(&r.damage).unwrap();
+    assert!(stats.changed_points > 0);
+    assert!(stats.vertices_moved as usize <= mesh.positions.len());
+    assert_eq!(full.digest(), incremental.digest());
+    assert_eq!(full.digest().to_string(), GOLDEN_MESH_50);
 }

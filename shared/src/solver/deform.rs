@@ -140,11 +140,11 @@ impl Deformable {
         &self.constraints
     }
 
-    /// How far the constraints moved point `i` in this substep (after
-    /// [`Deformable::solve`]): `m·Δx/h²` is the force the structure exerts on
-    /// the point.
-    pub fn structural_push(&self, i: usize) -> Vec3 {
-        self.pos[i] - self.pred[i]
+    /// Where point `i` was after [`Deformable::predict`] in this substep;
+    /// the constraints then moved it by `Δx`, and `m·Δx/h²` is the force the
+    /// structure exerted on it.
+    pub fn predicted(&self, i: usize) -> Vec3 {
+        self.pred[i]
     }
 
     /// Moves point `i` to `p` (a contact correction). Non-finite input is ignored.

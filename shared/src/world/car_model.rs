@@ -3,6 +3,7 @@
 
 use glam::Vec3;
 
+use super::contact::ContactSample;
 use super::WorldError;
 use crate::control::{ControlMesh, ControlParams};
 use crate::mesh::RenderMesh;
@@ -25,6 +26,8 @@ pub struct CarModel {
     pub mass_kg: f32,
     /// Render-mesh bounds in the car frame `(min, max)`.
     pub bounds: (Vec3, Vec3),
+    /// Where contacts are tested on the control hull.
+    pub contact_samples: Vec<ContactSample>,
 }
 
 impl CarModel {
@@ -55,6 +58,7 @@ impl CarModel {
             })
             .collect();
         Ok(Self {
+            contact_samples: ContactSample::of(&control),
             control,
             materials,
             table: MaterialTable::default(),

@@ -42,21 +42,58 @@ pub(super) struct Reaction {
     pub(super) at: Vec3,
 }
 
-/// Projects every penetrating point of `deform` out of the targets and
-/// applies the momentum of each correction to `motion`. Returns the number
-/// of points in contact; impulses owed to other cars go to `reactions`.
+/// Where contacts are tested on a car's control hull: each control point,
+/// each edge midpoint and each triangle centroid, as up to three
+/// `(point, barycentric weight)` pairs. Testing faces as well as corners
+/// keeps a narrow post from slipping between control points into the hull.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ContactSample(pub [(u32, f32); 3]);
+
+impl ContactSample {
+    /// Samples of a control mesh: points, then edges, then triangles.
+    pub(super) fn of(control: &crate::control::ControlMesh) -> Vec<Self> {
+        let mut out: Vec<Self> = (0..control.len() as u32)
+            .map(|i| Self([(i, 1.0), (i, 0.0), (i, 0.0)]))
+            .collect();
+        out.extend(
+            control
+                .edges
+                .iter()
+                .map(|&[a, b]| Self([(a, 0.5), (b, 0.5), (a, 0.0)])),
+        );
+        let third = 1.0 / 3.0;
+        out.extend(
+            control
+                .triangles
+                .iter()
+                .map(|&[a, b, c]| Self([(a, third), (b, third), (c, third)])),
+        );
+        out
+    }
+}
+
+/// Projects every penetrating contact sample of `deform` out of the targets
+/// (the correction shared by the sample's corners by inverse mass and
+/// barycentric weight, as XPBD does), then applies to `motion`, at every
+/// corrected point, the force that the structure exerted on it towards the
+/// obstacle. Returns the number of points corrected; impulses owed to other
+/// cars go to `reactions`.
 pub(super) fn project_points(
     deform: &mut Deformable,
+    samples: &[ContactSample],
     motion: &mut Motion,
     targets: &[&Target<'_>],
     h: f32,
     reactions: &mut Vec<Reaction>,
 ) -> u32 {
-    let mut touching = 0;
-    for i in 0..deform.len() {
-        let local = deform.positions()[i];
+    let before: Vec<Vec3> = deform.positions().to_vec();
+    let mut hit: Vec<Option<Option<usize>>> = vec![None; before.len()];
+    let inv_rot = motion.rot.inverse();
+    for sample in samples {
+        let local = sample.0.iter().fold(Vec3::ZERO, |acc, &(i, b)| {
+            acc + deform.positions()[i as usize] * b
+        });
         let mut world = motion.to_world(local);
-        let mut moved = false;
         for t in targets {
             if world.cmplt(t.min).any() || world.cmpgt(t.max).any() {
                 continue;
@@ -65,30 +102,52 @@ pub(super) fn project_points(
             if !proj.is_inside {
                 continue;
             }
-            let delta = proj.point - world;
-            let depth = delta.length();
-            if depth > 0.0 {
-                let n = delta / depth;
-                let push = motion.rot * deform.structural_push(i);
-                let into = -push.dot(n);
-                if into > 0.0 {
-                    let impulse = n * (deform.mass(i) * into / h);
-                    motion.apply_impulse(impulse, world);
-                    if let Some(car) = t.car {
-                        reactions.push(Reaction {
-                            car,
-                            impulse: -impulse,
-                            at: world,
-                        });
-                    }
+            let delta = inv_rot * (proj.point - world);
+            let denom: f32 = sample
+                .0
+                .iter()
+                .map(|&(i, b)| b * b / deform.mass(i as usize))
+                .sum();
+            if denom <= 0.0 {
+                continue;
+            }
+            for &(i, b) in &sample.0 {
+                if b == 0.0 {
+                    continue;
                 }
+                let i = i as usize;
+                let share = b / deform.mass(i) / denom;
+                let p = deform.positions()[i] + delta * share;
+                deform.set_position(i, p);
+                hit[i] = Some(t.car);
             }
             world = proj.point;
-            moved = true;
         }
-        if moved {
-            deform.set_position(i, motion.to_local(world));
-            touching += 1;
+    }
+    let mut touching = 0;
+    for (i, target) in hit.iter().enumerate() {
+        let Some(car) = *target else { continue };
+        touching += 1;
+        let correction = motion.rot * (deform.positions()[i] - before[i]);
+        let len = correction.length();
+        if len <= 0.0 {
+            continue;
+        }
+        let n = correction / len;
+        let push = motion.rot * (before[i] - deform.predicted(i));
+        let into = -push.dot(n);
+        if into <= 0.0 {
+            continue;
+        }
+        let at = motion.to_world(deform.positions()[i]);
+        let impulse = n * (deform.mass(i) * into / h);
+        motion.apply_impulse(impulse, at);
+        if let Some(car) = car {
+            reactions.push(Reaction {
+                car,
+                impulse: -impulse,
+                at,
+            });
         }
     }
     touching

@@ -28,6 +28,7 @@ mod sim_world;
 mod step;
 
 pub use car_model::{CarModel, WHEEL_RADIUS_M};
+pub use contact::ContactSample;
 pub use damage::{digest_points, DamageState};
 pub use error::WorldError;
 pub use input::CarInput;

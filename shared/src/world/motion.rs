@@ -29,11 +29,6 @@ impl Motion {
         self.pos + self.rot * local
     }
 
-    /// A world point in the car frame.
-    pub(super) fn to_local(self, world: Vec3) -> Vec3 {
-        self.rot.inverse() * (world - self.pos)
-    }
-
     /// World-frame inverse inertia applied to a vector.
     fn inv_inertia_mul(&self, v: Vec3) -> Vec3 {
         self.rot * ((self.rot.inverse() * v) * self.inv_inertia)

@@ -313,9 +313,16 @@ impl World {
                 }
                 let all: Vec<&Target<'_>> =
                     static_targets[k].iter().chain(targets.iter()).collect();
-                let deform = &mut cars[i].deform;
-                touched[k] +=
-                    contact::project_points(deform, &mut motions[k], &all, h, &mut reactions);
+                let car = &mut cars[i];
+                let deform = &mut car.deform;
+                touched[k] += contact::project_points(
+                    deform,
+                    &car.model.contact_samples,
+                    &mut motions[k],
+                    &all,
+                    h,
+                    &mut reactions,
+                );
                 let clamped = deform.finish(h, &sim);
                 if clamped {
                     contact::resolve_bottoming(deform, &mut motions[k], &all, h, &mut reactions);
