@@ -1,1 +1,3 @@
-//! crumple-client (filled by a later issue)
+//! crumple-client: the thin client library and bot CLI.
+//!
+//! Not written yet: it arrives with the server issue.

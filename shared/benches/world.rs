@@ -1,0 +1,70 @@
+//! Per-tick cost of the world: one car crashing into a wall (N = 60, XPBD, 4
+//! substeps) against the same car asleep after it settled.
+//!
+//! `cargo bench -p crumple-shared --bench world`
+
+#![allow(clippy::unwrap_used)] // benches unwrap what they set up
+
+use std::hint::black_box;
+use std::sync::Arc;
+
+use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
+use crumple_shared::mesh::default_car;
+use crumple_shared::world::{CarId, CarModel, Obstacle, Spawn, World, WorldParams};
+use glam::Vec3;
+
+/// Ticks measured through the impact (the car touches the wall on the first).
+const IMPACT_TICKS: u32 = 6;
+
+fn world_before_impact(model: &Arc<CarModel>) -> (World, CarId) {
+    let mut w = World::new(WorldParams::default()).unwrap();
+    w.add_obstacle(Obstacle::Wall {
+        centre: Vec3::new(model.bounds.1.x + 0.75, 0.0, 0.0),
+        half_extents: Vec3::new(0.5, 1.5, 6.0),
+        yaw: 0.0,
+    })
+    .unwrap();
+    let car = w
+        .spawn_car(
+            model.clone(),
+            Spawn {
+                position: Vec3::ZERO,
+                yaw: 0.0,
+                speed_m_s: 50.0 / 3.6,
+            },
+        )
+        .unwrap();
+    // Coast until the first contact.
+    while w.step(&[]).contacts == 0 {}
+    (w, car)
+}
+
+fn bench_world(c: &mut Criterion) {
+    let model = Arc::new(CarModel::new(&default_car(), 60, 1270.0).unwrap());
+    let mut g = c.benchmark_group("world_tick");
+    g.bench_function("crashing_car_n60_xpbd4_x6_ticks", |b| {
+        b.iter_batched(
+            || world_before_impact(&model),
+            |(mut w, _)| {
+                for _ in 0..IMPACT_TICKS {
+                    black_box(w.step(&[]));
+                }
+                w
+            },
+            BatchSize::SmallInput,
+        )
+    });
+    let (mut asleep, car) = world_before_impact(&model);
+    for _ in 0..2000 {
+        asleep.step(&[]);
+        if asleep.is_asleep(car).unwrap() && asleep.snapshot(car).unwrap().at_rest {
+            break;
+        }
+    }
+    assert!(asleep.is_asleep(car).unwrap(), "the car must settle");
+    g.bench_function("sleeping_car_n60", |b| b.iter(|| black_box(asleep.step(&[]))));
+    g.finish();
+}
+
+criterion_group!(benches, bench_world);
+criterion_main!(benches);
