@@ -62,7 +62,9 @@ fn bench_world(c: &mut Criterion) {
         }
     }
     assert!(asleep.is_asleep(car).unwrap(), "the car must settle");
-    g.bench_function("sleeping_car_n60", |b| b.iter(|| black_box(asleep.step(&[]))));
+    g.bench_function("sleeping_car_n60", |b| {
+        b.iter(|| black_box(asleep.step(&[])))
+    });
     g.finish();
 }
 

@@ -2,6 +2,8 @@
 //! crash, so that any change in results is seen.
 
 #![allow(clippy::unwrap_used)] // tests unwrap what they set up
+// The crash goldens are for the default build (see below).
+#![cfg_attr(feature = "scalar-math", allow(unused))]
 
 use std::sync::Arc;
 
