@@ -45,6 +45,22 @@ impl Default for LoadOptions {
 /// The path reported for in-memory data.
 pub(super) const MEMORY_PATH: &str = "<memory>";
 
+/// Refuses in-memory input larger than the file-size limit.
+pub(super) fn check_memory_size(
+    bytes: &[u8],
+    opts: &LoadOptions,
+) -> Result<&'static Path, MeshError> {
+    let path = Path::new(MEMORY_PATH);
+    if bytes.len() as u64 > opts.limits.max_file_bytes {
+        return Err(MeshError::FileTooLarge {
+            path: path.to_path_buf(),
+            size: bytes.len() as u64,
+            limit: opts.limits.max_file_bytes,
+        });
+    }
+    Ok(path)
+}
+
 /// Loads a mesh file: `.obj` (Wavefront, every object merged, polygons
 /// triangulated), `.gltf` or `.glb` (glTF 2.0: the default scene's node tree
 /// with its transforms, every triangle primitive merged). The extension is

@@ -18,7 +18,7 @@ use glam::Vec3;
 use gltf::accessor::{DataType, Dimensions};
 use gltf::mesh::Mode;
 
-use super::load::{finish, guard, LoadOptions, MEMORY_PATH};
+use super::load::{check_memory_size, finish, guard, LoadOptions};
 use super::{MeshError, MeshLimits, RenderMesh};
 
 /// Deepest node nesting accepted.
@@ -40,14 +40,7 @@ const IDENTITY: Mat = [
 /// [`super::MeshLimits::max_file_bytes`] against `bytes.len()`. Errors name
 /// the path `<memory>`.
 pub fn load_gltf_bytes(bytes: &[u8], opts: &LoadOptions) -> Result<RenderMesh, MeshError> {
-    let path = Path::new(MEMORY_PATH);
-    if bytes.len() as u64 > opts.limits.max_file_bytes {
-        return Err(MeshError::FileTooLarge {
-            path: path.to_path_buf(),
-            size: bytes.len() as u64,
-            limit: opts.limits.max_file_bytes,
-        });
-    }
+    let path = check_memory_size(bytes, opts)?;
     let (positions, triangles) = parse(bytes, path, None, &opts.limits)?;
     finish(positions, triangles, opts)
 }

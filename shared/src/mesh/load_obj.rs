@@ -6,21 +6,14 @@ use std::path::Path;
 
 use glam::Vec3;
 
-use super::load::{finish, guard, LoadOptions, MEMORY_PATH};
+use super::load::{check_memory_size, finish, guard, LoadOptions};
 use super::{MeshError, RenderMesh};
 
 /// Parses OBJ text held in memory (no `mtllib` is read) and validates it
 /// like [`super::load_mesh`] does, including [`super::MeshLimits::max_file_bytes`]
 /// against `bytes.len()`. Errors name the path `<memory>`.
 pub fn load_obj_bytes(bytes: &[u8], opts: &LoadOptions) -> Result<RenderMesh, MeshError> {
-    let path = Path::new(MEMORY_PATH);
-    if bytes.len() as u64 > opts.limits.max_file_bytes {
-        return Err(MeshError::FileTooLarge {
-            path: path.to_path_buf(),
-            size: bytes.len() as u64,
-            limit: opts.limits.max_file_bytes,
-        });
-    }
+    let path = check_memory_size(bytes, opts)?;
     let (positions, triangles) = parse(bytes, path)?;
     finish(positions, triangles, opts)
 }

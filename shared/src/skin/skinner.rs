@@ -355,6 +355,22 @@ fn unpack(xy: i64) -> (i32, i32) {
     (ax, ay)
 }
 
+/// One vertex of the full kernel: the exact integer sum of its influences,
+/// kept as its accumulator, and its position.
+#[inline(always)]
+fn skin_vertex(ch: &[Influence], table: &[[i64; 2]], r: Vec3, a: &mut [i32; 3], o: &mut Vec3) {
+    let (mut xy, mut z) = (0i64, 0i64);
+    for inf in ch {
+        let d = table[inf.index as usize];
+        let w = i64::from(inf.weight);
+        xy = xy.wrapping_add(w.wrapping_mul(d[0]));
+        z = z.wrapping_add(w.wrapping_mul(d[1]));
+    }
+    let (x, y) = unpack(xy);
+    *a = [x, y, z as i32];
+    *o = place(r, *a);
+}
+
 /// The full kernel for a compile-time `K` (unrolled inner loop).
 fn full_kernel<const K: usize>(
     infl: &[Influence],
@@ -364,16 +380,7 @@ fn full_kernel<const K: usize>(
     out: &mut [Vec3],
 ) {
     for (((ch, a), r), o) in infl.chunks_exact(K).zip(acc).zip(rest).zip(out) {
-        let (mut xy, mut z) = (0i64, 0i64);
-        for inf in ch {
-            let d = table[inf.index as usize];
-            let w = i64::from(inf.weight);
-            xy = xy.wrapping_add(w.wrapping_mul(d[0]));
-            z = z.wrapping_add(w.wrapping_mul(d[1]));
-        }
-        let (x, y) = unpack(xy);
-        *a = [x, y, z as i32];
-        *o = place(*r, *a);
+        skin_vertex(ch, table, *r, a, o);
     }
 }
 
@@ -390,15 +397,6 @@ fn full_kernel_dyn(
         return;
     }
     for (((ch, a), r), o) in infl.chunks_exact(k).zip(acc).zip(rest).zip(out) {
-        let (mut xy, mut z) = (0i64, 0i64);
-        for inf in ch {
-            let d = table[inf.index as usize];
-            let w = i64::from(inf.weight);
-            xy = xy.wrapping_add(w.wrapping_mul(d[0]));
-            z = z.wrapping_add(w.wrapping_mul(d[1]));
-        }
-        let (x, y) = unpack(xy);
-        *a = [x, y, z as i32];
-        *o = place(*r, *a);
+        skin_vertex(ch, table, *r, a, o);
     }
 }
