@@ -23,4 +23,5 @@ pub mod quant;
 pub mod scenario;
 pub mod skin;
 pub mod solver;
+pub mod wire;
 pub mod world;

@@ -76,6 +76,21 @@ impl RenderMesh {
         }
     }
 
+    /// Digest of the positions and triangles (the mesh's identity: a client
+    /// checks that its copy of a named mesh asset is the server's).
+    pub fn digest(&self) -> crate::digest::Digest {
+        let mut d = crate::digest::Digester::new();
+        d.u32(self.positions.len() as u32);
+        for p in &self.positions {
+            d.f32(p.x).f32(p.y).f32(p.z);
+        }
+        d.u32(self.triangles.len() as u32);
+        for t in &self.triangles {
+            d.u32(t[0]).u32(t[1]).u32(t[2]);
+        }
+        d.finish()
+    }
+
     /// Axis-aligned bounds `(min, max)`.
     pub fn bounds(&self) -> (Vec3, Vec3) {
         self.positions.iter().fold(

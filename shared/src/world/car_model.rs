@@ -6,6 +6,7 @@ use glam::Vec3;
 use super::contact::ContactSample;
 use super::WorldError;
 use crate::control::{ControlMesh, ControlParams};
+use crate::digest::Digest;
 use crate::mesh::RenderMesh;
 use crate::solver::{MaterialId, MaterialTable};
 
@@ -28,6 +29,9 @@ pub struct CarModel {
     pub bounds: (Vec3, Vec3),
     /// Where contacts are tested on the control hull.
     pub contact_samples: Vec<ContactSample>,
+    /// Digest of the render mesh the model was built from
+    /// ([`RenderMesh::digest`]).
+    pub mesh_digest: Digest,
 }
 
 impl CarModel {
@@ -58,6 +62,7 @@ impl CarModel {
             })
             .collect();
         Ok(Self {
+            mesh_digest: mesh.digest(),
             contact_samples: ContactSample::of(&control),
             control,
             materials,

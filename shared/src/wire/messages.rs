@@ -1,0 +1,382 @@
+//! The messages.
+
+use serde::{Deserialize, Serialize};
+
+use super::{WireError, MAX_TOKEN_LEN};
+use crate::codec::{self, CodecError};
+use crate::digest::Digest;
+use crate::quant::QDisp;
+use crate::world::CarInput;
+
+/// Driver input quantised to a byte per axis. `-128` is not a valid throttle
+/// or steer (the range is symmetric).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct WireInput {
+    /// -127 ..= 127 (full reverse ..= full throttle).
+    pub throttle: i8,
+    /// 0 ..= 255.
+    pub brake: u8,
+    /// -127 ..= 127 (full right ..= full left).
+    pub steer: i8,
+}
+
+impl WireInput {
+    /// Quantises an input (sanitised first).
+    pub fn from_input(input: CarInput) -> Self {
+        let i = input.sanitised();
+        Self {
+            throttle: (i.throttle * 127.0).round() as i8,
+            brake: (i.brake * 255.0).round() as u8,
+            steer: (i.steer * 127.0).round() as i8,
+        }
+    }
+
+    /// The input this stands for; `-128` throttle or steer is refused.
+    pub fn to_input(self) -> Result<CarInput, WireError> {
+        if self.throttle == i8::MIN || self.steer == i8::MIN {
+            return Err(WireError::OutOfRange("input axis -128"));
+        }
+        Ok(CarInput {
+            throttle: f32::from(self.throttle) / 127.0,
+            brake: f32::from(self.brake) / 255.0,
+            steer: f32::from(self.steer) / 127.0,
+        })
+    }
+}
+
+/// From a client to the server.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub enum ClientMsg {
+    /// First message on the stream: protocol version and access token.
+    Hello {
+        /// [`super::PROTOCOL_VERSION`] of the client.
+        protocol: u16,
+        /// Access token (empty when the server needs none).
+        token: String,
+    },
+    /// Datagram: the newest input for the client's car.
+    Input {
+        /// Increases with every input; older ones are ignored.
+        seq: u32,
+        /// The car the client drives.
+        car: u32,
+        /// The input.
+        input: WireInput,
+    },
+    /// Datagram: the tick of the damage state the client now holds, per car.
+    Ack {
+        /// `(car, tick)` pairs.
+        cars: Vec<(u32, u64)>,
+    },
+    /// Stream: the client leaves.
+    Bye,
+}
+
+/// A car model: what a client needs to rebuild its meshes.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ModelInfo {
+    /// Model id, unique within the session.
+    pub model: u32,
+    /// Name of the render-mesh asset (`default-car` is built in).
+    pub asset: String,
+    /// Digest of the asset's positions and triangles.
+    pub mesh_digest: Digest,
+    /// Rest positions of the control points (exact `f32`).
+    pub rest: Vec<[f32; 3]>,
+    /// Skinning falloff power.
+    pub skin_alpha: f32,
+    /// Skinning influences per vertex (0 = dense).
+    pub skin_k: u16,
+}
+
+/// One car's complete damage state.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct KeyframeCar {
+    /// The car.
+    pub car: u32,
+    /// Every control point's quantised displacement.
+    pub points: Vec<QDisp>,
+    /// Digest of that state ([`crate::world::digest_points`]).
+    pub digest: Digest,
+}
+
+/// One car's damage changes: every point that changed after `base`, with
+/// its value at the message's tick. Applying it to any state held at a tick
+/// in `base..tick` gives exactly the server's state at `tick`.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct CarDamage {
+    /// The car.
+    pub car: u32,
+    /// The baseline tick this delta is against.
+    pub base: u64,
+    /// `(point index, displacement)`, ascending.
+    pub points: Vec<(u16, QDisp)>,
+    /// Digest of the car's whole state at the message's tick.
+    pub digest: Digest,
+}
+
+/// Why a connection is closed (sent as the QUIC close code).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize, thiserror::Error)]
+pub enum DisconnectReason {
+    /// The server is shutting down.
+    #[error("server shutting down")]
+    Shutdown,
+    /// The client said goodbye.
+    #[error("client left")]
+    ClientLeft,
+    /// No free slot.
+    #[error("server full")]
+    ServerFull,
+    /// Missing, expired or forged token.
+    #[error("invalid token")]
+    BadToken,
+    /// Another protocol version.
+    #[error("protocol version mismatch")]
+    ProtocolVersion,
+    /// Bytes that are not a message.
+    #[error("malformed message")]
+    Malformed,
+    /// A message kind this protocol does not know.
+    #[error("unknown message kind")]
+    UnknownKind,
+    /// A message or frame over its size limit.
+    #[error("message too large")]
+    TooLarge,
+    /// Input for a car the client does not drive.
+    #[error("input for a car the client does not own")]
+    NotYourCar,
+    /// An input value out of range.
+    #[error("input value out of range")]
+    BadInput,
+    /// A message in the wrong phase (e.g. input before hello).
+    #[error("message out of order")]
+    OutOfOrder,
+    /// Too many messages.
+    #[error("too many messages")]
+    Flooding,
+    /// No message for too long.
+    #[error("timed out")]
+    Timeout,
+}
+
+impl DisconnectReason {
+    /// Every reason, in code order.
+    pub const ALL: [Self; 13] = [
+        Self::Shutdown,
+        Self::ClientLeft,
+        Self::ServerFull,
+        Self::BadToken,
+        Self::ProtocolVersion,
+        Self::Malformed,
+        Self::UnknownKind,
+        Self::TooLarge,
+        Self::NotYourCar,
+        Self::BadInput,
+        Self::OutOfOrder,
+        Self::Flooding,
+        Self::Timeout,
+    ];
+
+    /// The application close code (QUIC `VarInt`).
+    pub fn code(self) -> u32 {
+        Self::ALL.iter().position(|r| *r == self).unwrap_or(0) as u32 + 1
+    }
+
+    /// The reason of a close code, if it is one of ours.
+    pub fn from_code(code: u64) -> Option<Self> {
+        code.checked_sub(1)
+            .and_then(|i| Self::ALL.get(usize::try_from(i).ok()?).copied())
+    }
+}
+
+/// From the server to a client.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub enum ServerMsg {
+    /// Stream: the client is in.
+    Welcome {
+        /// The client's id.
+        client: u32,
+        /// The car it drives, if any.
+        car: Option<u32>,
+        /// Server ticks per second.
+        tick_hz: u16,
+        /// The server's current tick.
+        tick: u64,
+    },
+    /// Stream: a car model.
+    Model(ModelInfo),
+    /// Stream: a car of a model exists.
+    Spawn {
+        /// The car.
+        car: u32,
+        /// Its model.
+        model: u32,
+    },
+    /// Stream: complete damage state of some cars at a tick.
+    Keyframe {
+        /// The tick.
+        tick: u64,
+        /// The cars.
+        cars: Vec<KeyframeCar>,
+    },
+    /// Datagram: damage changes at a tick.
+    Damage {
+        /// The tick.
+        tick: u64,
+        /// Per car.
+        cars: Vec<CarDamage>,
+    },
+    /// Datagram: transforms of the moving cars at a tick.
+    Transforms {
+        /// The tick.
+        tick: u64,
+        /// Bit `i` of the mask set: car `i` is in `packed`, in id order.
+        mask: Vec<u8>,
+        /// 80 bits per car ([`super::transform`]).
+        packed: Vec<u8>,
+    },
+    /// Stream: the server closes the connection.
+    Disconnect {
+        /// Why.
+        reason: DisconnectReason,
+    },
+}
+
+const CLIENT_KINDS: u8 = 4;
+const SERVER_KINDS: u8 = 7;
+
+fn decode<T: serde::de::DeserializeOwned>(
+    bytes: &[u8],
+    kinds: u8,
+    limit: usize,
+) -> Result<T, WireError> {
+    match bytes.first() {
+        None => return Err(WireError::Truncated),
+        Some(&k) if k >= kinds => return Err(WireError::UnknownKind(k)),
+        Some(_) => {}
+    }
+    codec::decode(bytes, limit).map_err(|e| match e {
+        CodecError::TooLong { len, limit } => WireError::TooLarge { len, limit },
+        other => WireError::Malformed(other.to_string()),
+    })
+}
+
+/// Encodes a client message.
+pub fn encode_client(msg: &ClientMsg) -> Vec<u8> {
+    // Encoding plain data into a Vec cannot fail.
+    codec::encode(msg).unwrap_or_default()
+}
+
+/// Encodes a server message.
+pub fn encode_server(msg: &ServerMsg) -> Vec<u8> {
+    codec::encode(msg).unwrap_or_default()
+}
+
+/// Decodes a client message of at most `limit` bytes and checks its values.
+pub fn decode_client(bytes: &[u8], limit: usize) -> Result<ClientMsg, WireError> {
+    let msg: ClientMsg = decode(bytes, CLIENT_KINDS, limit)?;
+    if let ClientMsg::Hello { token, .. } = &msg {
+        if token.len() > MAX_TOKEN_LEN {
+            return Err(WireError::TooLarge {
+                len: token.len(),
+                limit: MAX_TOKEN_LEN,
+            });
+        }
+    }
+    Ok(msg)
+}
+
+/// Decodes a server message of at most `limit` bytes and checks its values.
+pub fn decode_server(bytes: &[u8], limit: usize) -> Result<ServerMsg, WireError> {
+    let msg: ServerMsg = decode(bytes, SERVER_KINDS, limit)?;
+    let in_range = |q: &QDisp| q.is_in_range();
+    let ok = match &msg {
+        ServerMsg::Keyframe { cars, .. } => cars.iter().all(|c| c.points.iter().all(in_range)),
+        ServerMsg::Damage { cars, .. } => cars
+            .iter()
+            .all(|c| c.points.iter().all(|(_, q)| in_range(q))),
+        ServerMsg::Model(m) => {
+            m.rest.iter().all(|p| p.iter().all(|c| c.is_finite())) && m.skin_alpha.is_finite()
+        }
+        _ => true,
+    };
+    if ok {
+        Ok(msg)
+    } else {
+        Err(WireError::OutOfRange("displacement or model value"))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_reason_has_a_distinct_code() {
+        for r in DisconnectReason::ALL {
+            assert_eq!(DisconnectReason::from_code(u64::from(r.code())), Some(r));
+        }
+        assert_eq!(DisconnectReason::from_code(0), None);
+        assert_eq!(DisconnectReason::from_code(999), None);
+    }
+
+    #[test]
+    fn unknown_kinds_and_garbage_are_typed_errors() {
+        assert_eq!(decode_client(&[], 100), Err(WireError::Truncated));
+        assert_eq!(
+            decode_client(&[9, 1, 2], 100),
+            Err(WireError::UnknownKind(9))
+        );
+        assert!(matches!(
+            decode_client(&[0, 0xff, 0xff], 100),
+            Err(WireError::Malformed(_))
+        ));
+        let hello = encode_client(&ClientMsg::Hello {
+            protocol: 1,
+            token: "x".repeat(MAX_TOKEN_LEN + 1),
+        });
+        assert!(matches!(
+            decode_client(&hello, 4096),
+            Err(WireError::TooLarge { .. })
+        ));
+        assert!(matches!(
+            decode_client(&hello, 10),
+            Err(WireError::TooLarge { .. })
+        ));
+    }
+
+    #[test]
+    fn inputs_round_trip_and_refuse_minus_128() {
+        let i = CarInput {
+            throttle: 0.5,
+            brake: 1.0,
+            steer: -1.0,
+        };
+        let w = WireInput::from_input(i);
+        let back = w.to_input().unwrap();
+        assert!((back.throttle - 0.5).abs() < 0.01 && back.brake == 1.0 && back.steer == -1.0);
+        let bad = WireInput {
+            throttle: i8::MIN,
+            ..w
+        };
+        assert!(bad.to_input().is_err());
+    }
+
+    #[test]
+    fn out_of_range_displacements_are_refused() {
+        let msg = ServerMsg::Damage {
+            tick: 3,
+            cars: vec![CarDamage {
+                car: 0,
+                base: 0,
+                points: vec![(0, QDisp([1 << 20, 0, 0]))],
+                digest: Digest(1),
+            }],
+        };
+        let bytes = encode_server(&msg);
+        assert!(matches!(
+            decode_server(&bytes, 1 << 16),
+            Err(WireError::OutOfRange(_))
+        ));
+    }
+}
