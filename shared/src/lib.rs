@@ -21,6 +21,7 @@ pub mod digest;
 pub mod mesh;
 pub mod quant;
 pub mod scenario;
+pub mod session;
 pub mod skin;
 pub mod solver;
 pub mod wire;

@@ -95,7 +95,10 @@ mod tests {
             w.write(v, b);
         }
         let bytes = w.finish();
-        assert_eq!(bytes.len(), (3u32 + 18 + 1 + 9 + 32 + 7).div_ceil(8) as usize);
+        assert_eq!(
+            bytes.len(),
+            (3u32 + 18 + 1 + 9 + 32 + 7).div_ceil(8) as usize
+        );
         let mut r = BitReader::new(&bytes);
         for &(v, b) in &fields {
             assert_eq!(r.read(b).unwrap(), v);

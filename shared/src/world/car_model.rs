@@ -32,7 +32,13 @@ pub struct CarModel {
     /// Digest of the render mesh the model was built from
     /// ([`RenderMesh::digest`]).
     pub mesh_digest: Digest,
+    /// Name of the render-mesh asset that clients load for this model
+    /// ([`DEFAULT_ASSET`] unless the server says otherwise).
+    pub asset: String,
 }
+
+/// Asset name of the embedded default car.
+pub const DEFAULT_ASSET: &str = "default-car";
 
 impl CarModel {
     /// Builds the model of a render mesh with `points` control points.
@@ -63,6 +69,7 @@ impl CarModel {
             .collect();
         Ok(Self {
             mesh_digest: mesh.digest(),
+            asset: DEFAULT_ASSET.to_string(),
             contact_samples: ContactSample::of(&control),
             control,
             materials,

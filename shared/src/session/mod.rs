@@ -1,0 +1,131 @@
+//! The replication protocol as sans-IO state machines (quinn-proto is the
+//! model): [`ServerSession`] is the server's view of one client,
+//! [`ClientSession`] the client's mirror of the server. They are fed bytes
+//! and world ticks and hand back bytes to send; they own no socket and read
+//! no clock, so tests run them over a simulated lossy link in virtual time.
+//!
+//! How damage converges exactly under loss: every damage datagram carries,
+//! per car, *all* points that changed after the baseline tick the client last
+//! acknowledged, with their absolute values at the datagram's tick, and the
+//! digest of the car's state at that tick. A client holding that car at any
+//! tick from the baseline on can apply it and then holds exactly the server's
+//! state; it acknowledges the tick it holds, and the baseline moves on. Lost
+//! datagrams or acks only mean the next tick's datagram repeats the change.
+//! A car at rest whose changes are acknowledged costs nothing. A new client
+//! (late joiner), a car whose delta would not fit in a datagram, or a
+//! baseline that grew too old gets a keyframe on the reliable stream.
+//! Transforms ride datagrams, newest wins; a car at rest stops being sent.
+//!
+//! What it does not do: sockets, TLS, tokens (the driver checks the token
+//! that [`ServerEvent::Hello`] carries), timers.
+
+mod client;
+mod server;
+
+pub use client::{ClientEvent, ClientSession, MirrorCar};
+pub use server::{ServerEvent, ServerSession};
+
+use crate::wire::{DisconnectReason, WireError};
+
+/// Which QUIC channel a transmit belongs on.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Channel {
+    /// Unreliable, unordered datagram (transient state; newest wins).
+    Datagram,
+    /// The reliable, ordered stream (bytes already framed).
+    Stream,
+}
+
+/// Bytes to send.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Transmit {
+    /// Where.
+    pub channel: Channel,
+    /// What.
+    pub bytes: Vec<u8>,
+}
+
+/// Tunables of a server session.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SessionParams {
+    /// Server ticks per second (told to the client).
+    pub tick_hz: u16,
+    /// Most datagrams a client may send between two ticks.
+    pub max_datagrams_per_tick: u32,
+    /// A baseline older than this many ticks is replaced by a keyframe.
+    pub keyframe_after_ticks: u64,
+    /// Ticks a car's at-rest transform is repeated before it is no longer sent.
+    pub rest_repeats: u32,
+    /// Skinning falloff power told to clients.
+    pub skin_alpha: f32,
+    /// Skinning influences per vertex told to clients (0 = dense).
+    pub skin_k: u16,
+}
+
+impl Default for SessionParams {
+    fn default() -> Self {
+        Self {
+            tick_hz: 60,
+            max_datagrams_per_tick: 64,
+            keyframe_after_ticks: 600,
+            rest_repeats: 8,
+            skin_alpha: 4.0,
+            skin_k: 8,
+        }
+    }
+}
+
+/// Bytes handed to the driver, by kind.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct SessionStats {
+    /// Damage delta datagrams, bytes.
+    pub damage_bytes: u64,
+    /// Transform datagrams, bytes.
+    pub transform_bytes: u64,
+    /// Keyframes on the stream, bytes.
+    pub keyframe_bytes: u64,
+    /// Everything else (welcome, models, spawns, acks, inputs), bytes.
+    pub other_bytes: u64,
+    /// Datagrams.
+    pub datagrams: u64,
+}
+
+/// A protocol violation by the peer; the connection must close with
+/// [`SessionError::reason`].
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum SessionError {
+    /// The peer sent something the wire format refuses.
+    #[error("{reason}: {source}")]
+    Wire {
+        /// The close reason.
+        reason: DisconnectReason,
+        /// What was wrong.
+        source: WireError,
+    },
+    /// The peer broke the protocol's rules.
+    #[error("{0}")]
+    Protocol(DisconnectReason),
+    /// The session is closed.
+    #[error("session closed: {0}")]
+    Closed(DisconnectReason),
+}
+
+impl SessionError {
+    /// The close reason to send.
+    pub fn reason(&self) -> DisconnectReason {
+        match self {
+            Self::Wire { reason, .. } => *reason,
+            Self::Protocol(r) | Self::Closed(r) => *r,
+        }
+    }
+
+    fn wire(source: WireError) -> Self {
+        let reason = match source {
+            WireError::UnknownKind(_) => DisconnectReason::UnknownKind,
+            WireError::TooLarge { .. } => DisconnectReason::TooLarge,
+            WireError::OutOfRange(_) => DisconnectReason::BadInput,
+            WireError::Malformed(_) | WireError::Truncated => DisconnectReason::Malformed,
+        };
+        Self::Wire { reason, source }
+    }
+}
