@@ -50,6 +50,12 @@ pub struct Deformable {
     max_deviation: Vec<f32>,
     constraints: Vec<Constraint>,
     lambda: Vec<f32>,
+    /// Per-constraint XPBD compliance over h² for the cached substep.
+    alpha: Vec<f32>,
+    /// Per-constraint projection gain for the cached substep.
+    gain: Vec<f32>,
+    /// `(h bits, iterations, method)` that `alpha` and `gain` are for.
+    gains_for: Option<(u32, u32, SolverKind)>,
 }
 
 impl Deformable {
@@ -84,6 +90,9 @@ impl Deformable {
             inv_mass,
             max_deviation: vec![params.max_deviation_m; cm.len()],
             lambda: vec![0.0; constraints.len()],
+            alpha: Vec::new(),
+            gain: Vec::new(),
+            gains_for: None,
             constraints,
         })
     }
@@ -168,37 +177,67 @@ impl Deformable {
     /// Phase 3: project every unbroken constraint, `params.iterations` times.
     pub fn solve(&mut self, h: f32, params: &SimParams) {
         let iters = params.iterations.max(1);
+        self.refresh_gains(h, iters, params.solver);
+        let xpbd = params.solver == SolverKind::Xpbd;
         for _ in 0..iters {
-            for (c, lambda) in self.constraints.iter().zip(self.lambda.iter_mut()) {
+            let factors = self
+                .alpha
+                .iter()
+                .zip(&self.gain)
+                .zip(self.lambda.iter_mut());
+            for (c, ((&alpha, &gain), lambda)) in self.constraints.iter().zip(factors) {
                 if c.broken {
                     continue;
                 }
                 let (a, b) = (c.a as usize, c.b as usize);
-                let (wa, wb) = (self.inv_mass[a], self.inv_mass[b]);
-                let w = wa + wb;
                 let d = self.pos[a] - self.pos[b];
                 let len = d.length();
-                if w <= 0.0 || len < 1e-9 {
+                if len < 1e-9 {
                     continue;
                 }
-                let n = d / len;
                 let err = len - c.rest;
-                let dl = match params.solver {
-                    SolverKind::Xpbd => {
-                        let alpha = 1.0 / (c.stiffness * h * h);
-                        let dl = (-err - alpha * *lambda) / (w + alpha);
-                        *lambda += dl;
-                        dl
-                    }
-                    SolverKind::Pbd => {
-                        let s0 = (c.stiffness * h * h * w).min(1.0);
-                        let s = 1.0 - libm::powf(1.0 - s0, 1.0 / iters as f32);
-                        -s * err / w
-                    }
+                let dl = if xpbd {
+                    let dl = (-err - alpha * *lambda) * gain;
+                    *lambda += dl;
+                    dl
+                } else {
+                    -err * gain
                 };
-                self.pos[a] += n * (wa * dl);
-                self.pos[b] -= n * (wb * dl);
+                let step = d * (dl / len);
+                self.pos[a] += step * self.inv_mass[a];
+                self.pos[b] -= step * self.inv_mass[b];
             }
+        }
+    }
+
+    /// Per-constraint factors for substep length `h`, recomputed only when
+    /// `h`, the iteration count or the method changes. XPBD: `alpha =
+    /// 1/(k h²)` and `gain = 1/(w + alpha)`; PBD: `gain = s/w` with the
+    /// iteration-corrected stiffness `s = 1 - (1 - min(1, k h² w))^(1/n)`.
+    fn refresh_gains(&mut self, h: f32, iters: u32, solver: SolverKind) {
+        let key = (h.to_bits(), iters, solver);
+        if self.gains_for == Some(key) {
+            return;
+        }
+        self.gains_for = Some(key);
+        self.alpha.clear();
+        self.gain.clear();
+        for c in &self.constraints {
+            let w = self.inv_mass[c.a as usize] + self.inv_mass[c.b as usize];
+            let kh2 = c.stiffness * h * h;
+            let (alpha, gain) = match solver {
+                SolverKind::Xpbd => {
+                    let alpha = 1.0 / kh2;
+                    (alpha, if w > 0.0 { 1.0 / (w + alpha) } else { 0.0 })
+                }
+                SolverKind::Pbd => {
+                    let s0 = (kh2 * w).min(1.0);
+                    let s = 1.0 - libm::powf(1.0 - s0, 1.0 / iters as f32);
+                    (0.0, if w > 0.0 { s / w } else { 0.0 })
+                }
+            };
+            self.alpha.push(alpha);
+            self.gain.push(gain);
         }
     }
 

@@ -26,6 +26,8 @@ pub(super) struct Car {
     pub(super) asleep: bool,
     /// Control points when the collision hull was last rebuilt.
     pub(super) hull_points: Vec<Vec3>,
+    /// Ticks since the collision hull was last rebuilt.
+    pub(super) hull_age: u32,
     pub(super) damage: DamageState,
     /// Points in contact during the last tick.
     pub(super) contacts: u32,

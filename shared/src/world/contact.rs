@@ -89,20 +89,47 @@ pub(super) fn project_points(
     let before: Vec<Vec3> = deform.positions().to_vec();
     let mut hit: Vec<Option<Option<usize>>> = vec![None; before.len()];
     let inv_rot = motion.rot.inverse();
+    // Every target in the car frame, with its box there: samples are then
+    // rejected without a transform each.
+    let local_targets: Vec<(Pose, Vec3, Vec3)> = targets
+        .iter()
+        .map(|t| {
+            let pose = Pose::from_parts(
+                inv_rot * (t.pose.translation - motion.pos),
+                (inv_rot * t.pose.rotation).normalize(),
+            );
+            let aabb = t.shape.compute_aabb(&pose);
+            (pose, aabb.mins, aabb.maxs)
+        })
+        .collect();
+    let (lo, hi) = deform.positions().iter().fold(
+        (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)),
+        |(lo, hi), p| (lo.min(*p), hi.max(*p)),
+    );
+    if local_targets
+        .iter()
+        .all(|(_, min, max)| min.cmpgt(hi).any() || max.cmplt(lo).any())
+    {
+        return 0;
+    }
     for sample in samples {
-        let local = sample.0.iter().fold(Vec3::ZERO, |acc, &(i, b)| {
+        let mut local = sample.0.iter().fold(Vec3::ZERO, |acc, &(i, b)| {
             acc + deform.positions()[i as usize] * b
         });
-        let mut world = motion.to_world(local);
-        for t in targets {
-            if world.cmplt(t.min).any() || world.cmpgt(t.max).any() {
+        for (t, (pose, min, max)) in targets.iter().zip(&local_targets) {
+            if local.cmplt(*min).any() || local.cmpgt(*max).any() {
                 continue;
             }
-            let proj = t.shape.project_point(&t.pose, world, false);
+            // The cheap inside test first: most samples near an obstacle are
+            // outside it.
+            if !t.shape.contains_point(pose, local) {
+                continue;
+            }
+            let proj = t.shape.project_point(pose, local, false);
             if !proj.is_inside {
                 continue;
             }
-            let delta = inv_rot * (proj.point - world);
+            let delta = proj.point - local;
             let denom: f32 = sample
                 .0
                 .iter()
@@ -121,7 +148,7 @@ pub(super) fn project_points(
                 deform.set_position(i, p);
                 hit[i] = Some(t.car);
             }
-            world = proj.point;
+            local = proj.point;
         }
     }
     let mut touching = 0;

@@ -222,6 +222,7 @@ impl World {
         let n = model.control.len();
         self.cars.push(Car {
             hull_points: model.control.rest.clone(),
+            hull_age: 0,
             model,
             body,
             collider,

@@ -12,6 +12,8 @@ use super::sim_world::{CarId, World, KIND_CAR, KIND_OBSTACLE};
 
 /// Largest control-point movement before a car's collision hull is rebuilt, m.
 const HULL_REFRESH_M: f32 = 0.01;
+/// Ticks between hull rebuilds while a car is in contact.
+const HULL_REFRESH_TICKS: u32 = 4;
 /// Extra margin around a car's swept box in the broad-phase query, m.
 const QUERY_MARGIN_M: f32 = 0.1;
 
@@ -111,6 +113,12 @@ impl World {
 
         // 7. hulls
         for car in &mut self.cars {
+            car.hull_age = car.hull_age.saturating_add(1);
+            // While a car is being crushed its hull is rebuilt every few
+            // ticks; once the contact ends, at once.
+            if car.contacts > 0 && car.hull_age < HULL_REFRESH_TICKS {
+                continue;
+            }
             let moved = car
                 .deform
                 .positions()
@@ -123,6 +131,7 @@ impl World {
             if let Some(hull) = SharedShape::convex_hull(car.deform.positions()) {
                 self.physics.colliders[car.collider].set_shape(hull);
                 car.hull_points.copy_from_slice(car.deform.positions());
+                car.hull_age = 0;
                 stats.hulls_rebuilt += 1;
             }
         }
