@@ -28,7 +28,7 @@ fn bench(c: &mut Criterion) {
     let nv = mesh.positions.len();
     let params = SkinParams::default();
     let mut rng = Lcg::new(2015);
-    let disp: Vec<QDisp> = (0..cps.len()).map(|_| rng.disp(2000)).collect();
+    let disp: Vec<QDisp> = (0..cps.len()).map(|_| rng.disp(250)).collect();
 
     let mut g = c.benchmark_group("skin_weights");
     g.sampling_mode(SamplingMode::Flat).sample_size(10);
@@ -76,7 +76,7 @@ fn bench(c: &mut Criterion) {
     // with the undented state so that every iteration changes 3 points.
     let mut dented = disp.clone();
     for i in [0usize, 1, 5] {
-        dented[i] = QDisp([dented[i].0[0] + 800, dented[i].0[1], dented[i].0[2] + 1200]);
+        dented[i] = QDisp([dented[i].0[0] + 100, dented[i].0[1], dented[i].0[2] + 150]);
     }
     let mut g = c.benchmark_group("skin_update");
     if let Err(e) = full.rebuild_full(&disp) {

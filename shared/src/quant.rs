@@ -2,7 +2,7 @@
 //! state (DESIGN rule 3).
 //!
 //! A displacement is stored as three `i32` in units of [`DISP_QUANTUM_M`]
-//! (2^-13 m, about 0.12 mm) and clamped to ±[`DISP_LIMIT_Q`] units (4 m). The
+//! (2^-10 m, just under 1 mm) and clamped to ±[`DISP_LIMIT_Q`] units (4 m). The
 //! server quantises after every tick and rebuilds its reference mesh from
 //! exactly these integers, so a client that holds the same integers holds the
 //! same mesh, bit for bit.
@@ -12,10 +12,11 @@ use serde::{Deserialize, Serialize};
 
 /// Size of one displacement unit in metres (a power of two, so conversion to
 /// and from `f32` is exact within range).
-pub const DISP_QUANTUM_M: f32 = 1.0 / 8192.0;
+pub const DISP_QUANTUM_M: f32 = 1.0 / 1024.0;
 
-/// Largest magnitude of one quantised displacement component (2^15 units = 4 m).
-pub const DISP_LIMIT_Q: i32 = 1 << 15;
+/// Largest magnitude of one quantised displacement component (2^12 units =
+/// 4 m; the skinning kernel's exact integer sums need at most 2^15).
+pub const DISP_LIMIT_Q: i32 = 1 << 12;
 
 /// One control point's quantised displacement from its rest position, in
 /// units of [`DISP_QUANTUM_M`], in the car's local frame.

@@ -8,106 +8,30 @@
 use std::sync::Arc;
 
 use crumple_shared::mesh::default_car;
-use crumple_shared::session::{
-    Channel, ClientSession, ServerEvent, ServerSession, SessionParams, Transmit,
-};
+use crumple_shared::session::sim_link::{Impairment, SimPipe};
+use crumple_shared::session::{Channel, ClientSession, ServerEvent, ServerSession, SessionParams};
 use crumple_shared::skin::{SkinParams, SkinWeights, Skinner};
 use crumple_shared::wire::{encode_client, framing::frame, ClientMsg, DisconnectReason, WireInput};
 use crumple_shared::world::{CarId, CarInput, CarModel, Obstacle, Spawn, World, WorldParams};
 use glam::Vec3;
 
-/// SplitMix64.
-struct Rng(u64);
-impl Rng {
-    fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-    fn chance(&mut self, p: f64) -> bool {
-        ((self.next() >> 11) as f64 / (1u64 << 53) as f64) < p
-    }
-}
+const PERFECT: Impairment = Impairment::NONE;
 
-#[derive(Clone, Copy)]
-struct Impair {
-    loss: f64,
-    reorder: f64,
-    duplicate: f64,
-    seed: u64,
-}
-
-const PERFECT: Impair = Impair {
-    loss: 0.0,
-    reorder: 0.0,
-    duplicate: 0.0,
-    seed: 1,
-};
-
-/// One direction of a link: packets with delivery times in virtual ms.
-struct Pipe {
-    rng: Rng,
-    impair: Impair,
-    queue: Vec<(u64, u64, Transmit)>,
-    sent: u64,
-    stream_at: u64,
-}
-
-impl Pipe {
-    fn new(impair: Impair, salt: u64) -> Self {
-        Self {
-            rng: Rng(impair.seed ^ salt),
-            impair,
-            queue: Vec::new(),
-            sent: 0,
-            stream_at: 0,
-        }
-    }
-
-    fn send(&mut self, now: u64, t: Transmit) {
-        self.sent += 1;
-        let base = 20 + self.rng.next() % 10;
-        match t.channel {
-            // Reliable and ordered: never lost, never overtakes.
-            Channel::Stream => {
-                self.stream_at = self.stream_at.max(now + base);
-                self.queue.push((self.stream_at, self.sent, t));
-            }
-            Channel::Datagram => {
-                if self.rng.chance(self.impair.loss) {
-                    return;
-                }
-                let extra = if self.rng.chance(self.impair.reorder) {
-                    40
-                } else {
-                    0
-                };
-                if self.rng.chance(self.impair.duplicate) {
-                    self.queue.push((now + base + 15, self.sent, t.clone()));
-                }
-                self.queue.push((now + base + extra, self.sent, t));
-            }
-        }
-    }
-
-    fn due(&mut self, now: u64) -> Vec<Transmit> {
-        self.queue.sort_by_key(|(at, seq, _)| (*at, *seq));
-        let n = self
-            .queue
-            .iter()
-            .take_while(|(at, _, _)| *at <= now)
-            .count();
-        self.queue.drain(..n).map(|(_, _, t)| t).collect()
+fn lossy(loss: f64, reorder: f64, duplicate: f64, seed: u64) -> Impairment {
+    Impairment {
+        loss,
+        reorder,
+        duplicate,
+        seed,
+        ..Impairment::NONE
     }
 }
 
 struct Peer {
     server: ServerSession,
     client: ClientSession,
-    down: Pipe,
-    up: Pipe,
+    down: SimPipe,
+    up: SimPipe,
 }
 
 /// Four cars crash into walls and each other, then everything settles.
@@ -161,7 +85,7 @@ struct Run {
 
 /// Runs `ticks`; client `k` connects at `joins[k]`; braking inputs for all
 /// cars after `brake_after`.
-fn run(impair: Impair, joins: &[u64], ticks: u64) -> Run {
+fn run(impair: Impairment, joins: &[u64], ticks: u64) -> Run {
     let mut world = scene();
     let mut peers: Vec<Peer> = Vec::new();
     let mut quiet_damage_bytes = 0;
@@ -177,8 +101,8 @@ fn run(impair: Impair, joins: &[u64], ticks: u64) -> Run {
                 peers.push(Peer {
                     server: ServerSession::new(k as u32, SessionParams::default()),
                     client: ClientSession::new(format!("token-{k}")),
-                    down: Pipe::new(impair, 2 * k as u64 + 1),
-                    up: Pipe::new(impair, 2 * k as u64 + 2),
+                    down: SimPipe::new(impair, 2 * k as u64 + 1),
+                    up: SimPipe::new(impair, 2 * k as u64 + 2),
                 });
             }
         }
@@ -188,7 +112,7 @@ fn run(impair: Impair, joins: &[u64], ticks: u64) -> Run {
             inputs.extend((0..world.car_count() as u32).map(|c| (CarId(c), brake)));
         }
         for p in &mut peers {
-            for t in p.up.due(now) {
+            for t in p.up.deliver(now) {
                 let r = match t.channel {
                     Channel::Stream => p.server.handle_stream(&t.bytes),
                     Channel::Datagram => p.server.handle_datagram(&t.bytes),
@@ -218,7 +142,7 @@ fn run(impair: Impair, joins: &[u64], ticks: u64) -> Run {
                 quiet_damage_bytes += p.server.stats().damage_bytes - before.damage_bytes;
                 quiet_transform_bytes += p.server.stats().transform_bytes - before.transform_bytes;
             }
-            for t in p.down.due(now) {
+            for t in p.down.deliver(now) {
                 let r = match t.channel {
                     Channel::Stream => p.client.handle_stream(&t.bytes),
                     Channel::Datagram => p.client.handle_datagram(&t.bytes),
@@ -279,12 +203,7 @@ fn perfect_link_and_late_joiner_converge_and_rest_costs_nothing() {
 #[test]
 fn lossy_reordering_duplicating_link_converges() {
     for seed in [7, 8, 9] {
-        let impair = Impair {
-            loss: 0.10,
-            reorder: 0.05,
-            duplicate: 0.02,
-            seed,
-        };
+        let impair = lossy(0.10, 0.05, 0.02, seed);
         let r = run(impair, &[0, 2, 150], 700);
         assert_converged(&r);
     }
@@ -292,12 +211,7 @@ fn lossy_reordering_duplicating_link_converges() {
 
 #[test]
 fn thirty_percent_loss_still_converges() {
-    let impair = Impair {
-        loss: 0.30,
-        reorder: 0.10,
-        duplicate: 0.05,
-        seed: 3,
-    };
+    let impair = lossy(0.30, 0.10, 0.05, 3);
     let r = run(impair, &[0, 40], 800);
     assert_converged(&r);
 }

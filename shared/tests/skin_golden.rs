@@ -67,7 +67,7 @@ fn skin_golden_alpha4_k8() {
     check(
         4.0,
         8,
-        [0x70e579a727a16d00, 0x54cae98e0988f6ec, 0xf919b4f5fa9e1a26],
+        [0x70e579a727a16d00, 0x0b7f8a9c280beb19, 0xe46bf56b9f5eb5cb],
     );
 }
 
@@ -76,7 +76,7 @@ fn skin_golden_alpha3_dense() {
     check(
         3.0,
         0,
-        [0xafb6cabd6438ba1a, 0x83107c49206ccbb2, 0xc6bfb0d70c85b0dc],
+        [0xafb6cabd6438ba1a, 0x96b6cae9322bfdd9, 0x572ab40f140ec4c8],
     );
 }
 
@@ -85,6 +85,6 @@ fn skin_golden_alpha_3_7_k4() {
     check(
         3.7,
         4,
-        [0x0c02dd74cb18fbd2, 0xa0396d9bdef00270, 0x50f3a23899ec2654],
+        [0x0c02dd74cb18fbd2, 0xa2e6ae04ea602314, 0x65099d579cbe9c17],
     );
 }

@@ -34,7 +34,7 @@ fn skin_common_translation_moves_every_vertex_by_exactly_that() {
         let mut s = skinner(&mesh, &cps, 4.0, k);
         for d in [
             QDisp([1, -2, 3]),
-            QDisp([820, -4096, 12_345]),
+            QDisp([820, -4096, 3_345]),
             QDisp([-DISP_LIMIT_Q, DISP_LIMIT_Q, 7]),
         ] {
             s.rebuild_full(&vec![d; cps.len()]).unwrap();
@@ -57,7 +57,7 @@ fn skin_one_displaced_point_moves_near_vertices_more_than_far_ones() {
     let mut s = skinner(&mesh, &cps, 4.0, 8);
     // Control point 0 is the corner (-2.2, -0.8, -1.0).
     let mut disp = vec![QDisp::ZERO; cps.len()];
-    disp[0] = QDisp([0, 0, 4096]); // 0.5 m
+    disp[0] = QDisp([0, 0, 512]); // 0.5 m
     s.rebuild_full(&disp).unwrap();
     let moved: Vec<(f32, f32)> = s
         .positions()
@@ -112,7 +112,7 @@ fn skin_incremental_updates_equal_full_rebuilds_and_touch_only_influenced_vertic
                         },
                     ])
                 } else {
-                    rng.disp(3000)
+                    rng.disp(400)
                 };
             }
             let before: Vec<QDisp> = inc.displacements().to_vec();
@@ -159,7 +159,7 @@ fn skin_normals_match_a_from_scratch_computation() {
     let (mesh, cps) = car_setup(12);
     let mut s = skinner(&mesh, &cps, 4.0, 8);
     let mut rng = Lcg::new(99);
-    let disp: Vec<QDisp> = (0..cps.len()).map(|_| rng.disp(2000)).collect();
+    let disp: Vec<QDisp> = (0..cps.len()).map(|_| rng.disp(250)).collect();
     s.update(&disp).unwrap();
     let inc = VertexTriangles::new(mesh.positions.len(), &mesh.triangles);
     let want = vertex_normals(s.positions(), &mesh.triangles, &inc);
@@ -173,14 +173,14 @@ fn skin_dense_equals_sparse_with_k_at_point_count_and_is_close_to_k8() {
     let mut all = skinner(&mesh, &cps, 4.0, cps.len() as u16);
     let mut k8 = skinner(&mesh, &cps, 4.0, 8);
     let mut rng = Lcg::new(5);
-    let disp: Vec<QDisp> = (0..cps.len()).map(|_| rng.disp(800)).collect();
+    let disp: Vec<QDisp> = (0..cps.len()).map(|_| rng.disp(100)).collect();
     for s in [&mut dense, &mut all, &mut k8] {
         s.rebuild_full(&disp).unwrap();
     }
     assert_eq!(dense.digest(), all.digest());
     assert_ne!(dense.digest(), k8.digest());
     // Truncating to 8 influences changes the result by little compared with
-    // the displacements (≤ 800 quanta ≈ 0.1 m).
+    // the displacements (≤ 100 quanta ≈ 0.1 m).
     let max_dev = dense
         .positions()
         .iter()
@@ -194,7 +194,7 @@ fn skin_dense_equals_sparse_with_k_at_point_count_and_is_close_to_k8() {
 fn skin_digests_are_identical_across_independent_computations() {
     let (mesh, cps) = car_setup(12);
     let mut rng = Lcg::new(1234);
-    let disp: Vec<QDisp> = (0..cps.len()).map(|_| rng.disp(5000)).collect();
+    let disp: Vec<QDisp> = (0..cps.len()).map(|_| rng.disp(600)).collect();
     let run = || {
         let mut s = skinner(&mesh, &cps, 3.25, 8);
         s.rebuild_full(&disp).unwrap();

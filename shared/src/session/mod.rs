@@ -21,6 +21,7 @@
 
 mod client;
 mod server;
+pub mod sim_link;
 
 pub use client::{ClientEvent, ClientSession, MirrorCar};
 pub use server::{ServerEvent, ServerSession};

@@ -213,7 +213,9 @@ impl World {
             vehicle.add_wheel(
                 hub + Vec3::Y * MOUNT_ABOVE_HUB_M,
                 -Vec3::Y,
-                -Vec3::Z,
+                // Axle along +Z: with rapier's convention the wheels then
+                // roll the car towards +X under positive engine force.
+                Vec3::Z,
                 SUSPENSION_REST_M,
                 WHEEL_RADIUS_M,
                 &tuning,
