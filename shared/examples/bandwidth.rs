@@ -116,6 +116,9 @@ fn scene(args: &Args, model: &Arc<CarModel>) -> World {
     w
 }
 
+/// Impacts counted in the crashing phase.
+static IMPACTS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+
 /// What each car is doing in the crashing phase.
 #[derive(Clone, Copy, PartialEq)]
 enum Charge {
@@ -146,6 +149,7 @@ fn input(phase: Phase, world: &World, i: u32, tick: u64, charge: &mut Charge) ->
             match *charge {
                 Charge::Charging if s.position.x > 1.0 && s.linvel.x < 0.2 => {
                     *charge = Charge::Reversing;
+                    IMPACTS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
                 }
                 Charge::Reversing if s.position.x < -4.0 => *charge = Charge::Charging,
                 _ => {}
@@ -223,6 +227,14 @@ fn main() {
             format!("{name}_transform_bits_per_car_s"),
             per_car_s(after.transform_bytes - before.transform_bytes).into(),
         );
+        if phase == Phase::Crashing {
+            let impacts = IMPACTS.load(std::sync::atomic::Ordering::Relaxed).max(1);
+            report.insert("impacts".into(), impacts.into());
+            report.insert(
+                "damage_bytes_per_impact".into(),
+                ((after.damage_bytes - before.damage_bytes) as f64 / impacts as f64).into(),
+            );
+        }
     }
     let moving_car_snapshot_bits = 80.0 + 1.0;
     report.insert(

@@ -57,6 +57,11 @@ pub struct SessionParams {
     pub keyframe_after_ticks: u64,
     /// Ticks a car's at-rest transform is repeated before it is no longer sent.
     pub rest_repeats: u32,
+    /// Damage deltas go out every this many ticks (3: 20 Hz at 60 Hz).
+    /// Deltas hold every change since the acknowledged baseline, so a slower
+    /// rate loses nothing; it sends each change fewer times while its ack is
+    /// in flight.
+    pub damage_every_ticks: u32,
     /// Skinning falloff power told to clients.
     pub skin_alpha: f32,
     /// Skinning influences per vertex told to clients (0 = dense).
@@ -70,6 +75,7 @@ impl Default for SessionParams {
             max_datagrams_per_tick: 64,
             keyframe_after_ticks: 600,
             rest_repeats: 8,
+            damage_every_ticks: 3,
             skin_alpha: 4.0,
             skin_k: 8,
         }

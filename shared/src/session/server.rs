@@ -270,7 +270,9 @@ impl ServerSession {
         }
         self.tick = world.tick();
         self.sync_cars(world);
-        self.send_damage(world);
+        if world.tick() % u64::from(self.params.damage_every_ticks.max(1)) == 0 {
+            self.send_damage(world);
+        }
         self.send_keyframes(world);
         self.send_transforms(world);
     }

@@ -1,8 +1,13 @@
 //! A car's authoritative damage state: the quantised displacement of every
 //! control point, when each last changed, and its digest.
 
+use glam::Vec3;
+
 use crate::digest::{Digest, Digester};
-use crate::quant::QDisp;
+use crate::quant::{QDisp, DISP_QUANTUM_M};
+
+/// Dead band of the quantisation, in quanta (0.5 would be plain rounding).
+pub(crate) const HYSTERESIS_Q: f32 = 0.75;
 
 /// Quantised damage of one car (DESIGN rule 3: this, not the float state, is
 /// the truth that goes on the wire and that meshes are rebuilt from).
@@ -25,12 +30,27 @@ impl DamageState {
         }
     }
 
-    /// Takes a new quantisation at `tick`; returns how many points changed.
-    pub fn update(&mut self, new: &[QDisp], tick: u64) -> u32 {
+    /// Takes the float displacements (m) at `tick`; returns how many points
+    /// changed. A point's quantised value moves only once the float value is
+    /// [`HYSTERESIS_Q`] quanta away from it on some axis (then it is
+    /// re-quantised): sub-quantum jitter of a car pressed against a wall
+    /// costs no bandwidth, and a settled car's state stops changing.
+    pub fn update(&mut self, displacements: &[Vec3], tick: u64) -> u32 {
         let mut changed = 0;
-        for ((old, at), q) in self.points.iter_mut().zip(&mut self.changed_at).zip(new) {
-            if old != q {
-                *old = *q;
+        let band = HYSTERESIS_Q * DISP_QUANTUM_M;
+        for ((old, at), d) in self
+            .points
+            .iter_mut()
+            .zip(&mut self.changed_at)
+            .zip(displacements)
+        {
+            let off = (*d - old.to_metres()).abs();
+            if off.max_element() < band {
+                continue;
+            }
+            let q = QDisp::from_metres(*d);
+            if *old != q {
+                *old = q;
                 *at = tick;
                 changed += 1;
             }

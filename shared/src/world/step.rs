@@ -145,7 +145,11 @@ impl World {
             }
             let active = islands.iter().any(|isl| isl.contains(&i));
             if active {
-                stats.changed_points += car.damage.update(&car.deform.quantised(), self.tick);
+                let disp: Vec<Vec3> = (car.deform.positions().iter())
+                    .zip(car.deform.rest())
+                    .map(|(p, r)| *p - *r)
+                    .collect();
+                stats.changed_points += car.damage.update(&disp, self.tick);
             }
             let settled = car.contacts == 0
                 && car
