@@ -37,6 +37,8 @@ pub struct Constraint {
     pub yield_strain: f32,
     /// Elastic limit as a length change, m (the larger limit applies).
     pub elastic_limit_m: f32,
+    /// Widening of the elastic range per metre of plastic change.
+    pub hardening: f32,
     /// Break strain relative to `original` (infinite: never).
     pub break_strain: f32,
     /// Whether it has broken (it then exerts nothing).
@@ -49,6 +51,7 @@ fn mix(a: &Material, b: &Material) -> Material {
         modulus_pa: 0.5 * (a.modulus_pa + b.modulus_pa),
         yield_strain: 0.5 * (a.yield_strain + b.yield_strain),
         elastic_limit_m: 0.5 * (a.elastic_limit_m + b.elastic_limit_m),
+        hardening: 0.5 * (a.hardening + b.hardening),
         break_strain: a.break_strain.min(b.break_strain),
         bend_factor: 0.5 * (a.bend_factor + b.bend_factor),
     }
@@ -119,6 +122,7 @@ pub(super) fn build(
             stiffness: m.modulus_pa * section / len * factor,
             yield_strain: m.yield_strain,
             elastic_limit_m: m.elastic_limit_m,
+            hardening: m.hardening,
             break_strain: m.break_strain,
             broken: false,
         }

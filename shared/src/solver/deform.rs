@@ -263,7 +263,8 @@ impl Deformable {
                 continue;
             }
             let len = self.pos[c.a as usize].distance(self.pos[c.b as usize]);
-            let limit = (c.yield_strain * c.rest).max(c.elastic_limit_m);
+            let limit = (c.yield_strain * c.rest).max(c.elastic_limit_m)
+                + c.hardening * (c.rest - c.original).abs();
             if len - c.rest > limit {
                 c.rest = len - limit;
             } else if c.rest - len > limit {

@@ -25,6 +25,11 @@ pub struct Material {
     /// of detail, short bumper edges) from yielding under a knock that a real
     /// panel shrugs off.
     pub elastic_limit_m: f32,
+    /// Strain hardening: each metre of plastic change of a constraint's rest
+    /// length widens its elastic range by this many metres, so the crushed
+    /// structure resists more the further it is crushed (crush force rising
+    /// with crush, as Campbell's linear speed-crush law implies).
+    pub hardening: f32,
     /// Strain (from the original length) at which a constraint breaks;
     /// infinite for never.
     pub break_strain: f32,
@@ -33,21 +38,27 @@ pub struct Material {
 }
 
 impl Material {
-    /// Pressed steel body panels and structure (default).
+    /// Pressed steel body panels and structure (default). Calibrated on the
+    /// default car (1270 kg) against rigid-wall crash data: no permanent
+    /// damage at 5 km/h, about 0.42 m of residual crush at 56 km/h, and a
+    /// Campbell fit V = b0 + b1·C with b0 ≈ 10 km/h and R² ≈ 0.999 (figures:
+    /// `cargo run --release -p crumple-lab -- crush`).
     pub const STEEL: Self = Self {
-        modulus_pa: 1.2e6,
+        modulus_pa: 0.36e6,
         yield_strain: 0.012,
-        elastic_limit_m: 0.02,
+        elastic_limit_m: 0.03,
+        hardening: 0.35,
         break_strain: f32::INFINITY,
         bend_factor: 0.1,
     };
 
-    /// A soft plastic bumper zone: a seventh of the stiffness, a wide elastic
+    /// A soft plastic bumper zone: a sixth of the stiffness, a wide elastic
     /// range (it springs back from small knocks).
     pub const PLASTIC_BUMPER: Self = Self {
-        modulus_pa: 0.19e6,
+        modulus_pa: 0.065e6,
         yield_strain: 0.08,
-        elastic_limit_m: 0.06,
+        elastic_limit_m: 0.085,
+        hardening: 0.3,
         break_strain: 0.5,
         bend_factor: 0.05,
     };
@@ -60,6 +71,8 @@ impl Material {
             && self.yield_strain > 0.0
             && self.elastic_limit_m.is_finite()
             && self.elastic_limit_m >= 0.0
+            && self.hardening.is_finite()
+            && self.hardening >= 0.0
             && self.break_strain > self.yield_strain
             && self.bend_factor.is_finite()
             && self.bend_factor >= 0.0
