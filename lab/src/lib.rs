@@ -1,0 +1,51 @@
+//! crumple-lab: the experiments behind crumple's figures (issue 4).
+//!
+//! What it does: runs the deterministic core (`crumple-shared`) through
+//! parameter sweeps and writes, per experiment, CSV tables, an SVG chart and
+//! one JSON summary:
+//! - [`tradeoff`]: vertex error of the skinned mesh against a high-resolution
+//!   reference versus cost per car per tick, over control points, solver,
+//!   substeps and skinning parameters, with the Pareto front;
+//! - [`stability`]: explicit and symplectic Euler mass-spring integrators
+//!   ([`mass_spring`], written here) against the crate's PBD and XPBD over
+//!   time step, stiffness and impact speed;
+//! - [`scaling`]: world tick cost against the number of cars (sleeping and
+//!   crashing), skinning cost against vertex count with a memory-bandwidth
+//!   reference measured in the same run;
+//! - [`crush`]: residual crush against impact speed with Campbell's linear
+//!   fit, for the default and the recommended material constants;
+//! - [`report`]: docs/RESULTS.md from the summaries.
+//!
+//! What it does not do: no networking (the `bandwidth` experiment needs the
+//! server and lives elsewhere), no change to the core's constants (the lab
+//! passes materials in through `CrashConfig::materials`), no committed
+//! third-party meshes (Trigger Rally's GPL cars are fetched into a cache by
+//! `scripts/fetch-cars.sh`). Timings use the wall clock of this machine and
+//! are only comparable within one run.
+
+pub mod car;
+pub mod chart;
+pub mod crush;
+pub mod error;
+pub mod fit;
+pub mod mass_spring;
+pub mod output;
+pub mod progress;
+pub mod report;
+pub mod scaling;
+pub mod stability;
+pub mod timing;
+pub mod tradeoff;
+
+pub use error::LabError;
+
+/// Options every experiment takes.
+#[derive(Clone, Debug)]
+pub struct RunOptions {
+    /// Output folder (created if missing).
+    pub out: std::path::PathBuf,
+    /// Reduced sweep (under a minute on two cores, same output shape).
+    pub quick: bool,
+    /// The car mesh (`None`: the embedded default car).
+    pub mesh: Option<std::path::PathBuf>,
+}
