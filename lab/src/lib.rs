@@ -33,6 +33,7 @@ pub mod output;
 pub mod progress;
 pub mod report;
 pub mod scaling;
+pub mod scene;
 pub mod stability;
 pub mod timing;
 pub mod tradeoff;

@@ -1,3 +1,88 @@
-//! The `crumple-lab` command (see the crate docs of `crumple_lab`).
+//! The `crumple-lab` command: runs one experiment (or all of them), writes
+//! its CSV and SVG files to `--out` and prints one JSON summary on stdout.
+//! See the `crumple_lab` crate docs.
 
-fn main() {}
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+use crumple_lab::{crush, report, scaling, stability, tradeoff, LabError, RunOptions};
+
+#[derive(Parser, Debug)]
+#[command(name = "crumple-lab", about = "Experiments on crumple's deformation core")]
+struct Cli {
+    #[command(subcommand)]
+    experiment: Experiment,
+}
+
+#[derive(clap::Args, Debug, Clone)]
+struct Common {
+    /// Output folder for CSV, SVG and summary.json.
+    #[arg(long)]
+    out: PathBuf,
+    /// Reduced sweep (under a minute on two cores), same output shape.
+    #[arg(long)]
+    quick: bool,
+    /// Car mesh (OBJ or glTF; Trigger Rally OBJs with their .vehicle file are
+    /// converted to our frame). Default: the embedded default car.
+    #[arg(long)]
+    mesh: Option<PathBuf>,
+}
+
+#[derive(Subcommand, Debug)]
+enum Experiment {
+    /// Vertex error against cost, with the Pareto front.
+    Tradeoff(Common),
+    /// Largest stable time step: mass-spring (explicit, symplectic), PBD, XPBD.
+    Stability(Common),
+    /// Tick cost against car count; skinning cost against vertex count.
+    Scaling(Common),
+    /// Residual crush against speed, Campbell fit, recommended materials.
+    Crush(Common),
+    /// Every experiment into OUT/<experiment>/ and OUT/RESULTS.md.
+    All(Common),
+    /// Writes OUT/RESULTS.md from the summaries in OUT/<experiment>/.
+    Report {
+        /// The docs folder.
+        #[arg(long)]
+        out: PathBuf,
+    },
+}
+
+fn options(c: &Common) -> RunOptions {
+    RunOptions {
+        out: c.out.clone(),
+        quick: c.quick,
+        mesh: c.mesh.clone(),
+    }
+}
+
+fn run(cli: Cli) -> Result<serde_json::Value, LabError> {
+    let single = |c: &Common, f: fn(&RunOptions) -> Result<serde_json::Value, LabError>| {
+        let o = options(c);
+        let s = f(&o)?;
+        crumple_lab::output::write_summary(&o.out, &s)?;
+        Ok(s)
+    };
+    match &cli.experiment {
+        Experiment::Tradeoff(c) => single(c, tradeoff::run),
+        Experiment::Stability(c) => single(c, stability::run),
+        Experiment::Scaling(c) => single(c, scaling::run),
+        Experiment::Crush(c) => single(c, crush::run),
+        Experiment::All(c) => report::all(&options(c)),
+        Experiment::Report { out } => report::write(out),
+    }
+}
+
+fn main() -> ExitCode {
+    match run(Cli::parse()) {
+        Ok(summary) => {
+            println!("{summary}");
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("crumple-lab: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}

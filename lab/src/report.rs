@@ -1,1 +1,7 @@
 //! report
+use serde_json::Value;
+use crate::{LabError, RunOptions};
+/// All.
+pub fn all(_opts: &RunOptions) -> Result<Value, LabError> { Ok(Value::Null) }
+/// Write.
+pub fn write(_out: &std::path::Path) -> Result<Value, LabError> { Ok(Value::Null) }
