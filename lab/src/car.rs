@@ -34,7 +34,9 @@ pub const REFERENCE_CAR: &str = "vehicles/cordo_wrc/cordo_wrc.obj";
 pub fn cache_dir() -> PathBuf {
     match std::env::var_os("CRUMPLE_CARS_DIR") {
         Some(d) => PathBuf::from(d),
-        None => Path::new(env!("CARGO_MANIFEST_DIR")).join("..").join(CACHE_DIR),
+        None => Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("..")
+            .join(CACHE_DIR),
     }
 }
 
@@ -83,7 +85,11 @@ fn recentred(mut positions: Vec<Vec3>, triangles: Vec<[u32; 3]>) -> Result<Rende
     for p in &mut positions {
         *p -= c;
     }
-    Ok(RenderMesh::new(positions, triangles, &MeshLimits::default())?)
+    Ok(RenderMesh::new(
+        positions,
+        triangles,
+        &MeshLimits::default(),
+    )?)
 }
 
 /// The body model's `scale="..."` in a Trigger Rally `.vehicle` file (the

@@ -137,12 +137,14 @@ where
                 .map_err(|e| e.to_string())?
         } else {
             chart
-                .draw_series(pts.iter().map(|&p| Circle::new(p, 3, colour.mix(0.6).filled())))
+                .draw_series(
+                    pts.iter()
+                        .map(|&p| Circle::new(p, 3, colour.mix(0.6).filled())),
+                )
                 .map_err(|e| e.to_string())?
         };
-        anno.label(s.label.as_str()).legend(move |(x, y)| {
-            Rectangle::new([(x, y - 5), (x + 14, y + 5)], colour.filled())
-        });
+        anno.label(s.label.as_str())
+            .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 14, y + 5)], colour.filled()));
     }
     chart
         .configure_series_labels()
@@ -214,8 +216,11 @@ pub fn heat_map(
         let ly = top + row_labels.len() as i32 * ch + 20;
         for (i, (name, colour)) in CLASSES.iter().enumerate() {
             let x = left + i as i32 * 150;
-            root.draw(&Rectangle::new([(x, ly), (x + 16, ly + 16)], colour.filled()))
-                .map_err(|e| e.to_string())?;
+            root.draw(&Rectangle::new(
+                [(x, ly), (x + 16, ly + 16)],
+                colour.filled(),
+            ))
+            .map_err(|e| e.to_string())?;
             text(name, x + 22, ly + 2, 13)?;
         }
         Ok(())

@@ -21,17 +21,22 @@ use crate::{car, progress, LabError, RunOptions};
 /// Crush below this (m) counts as none for the fit.
 pub const CRUSH_EPS_M: f32 = 0.001;
 
-/// The material constants the lab recommends (see the crate's RESULTS.md).
+/// The material constants the lab recommends: the candidate of the search
+/// that puts the 56 km/h crush in 0.4-0.7 m and passes the core's crash
+/// tests with the lowest b0 (steel and bumper moduli x0.65, steel yield
+/// strain halved). b0 stays near 15 km/h: no material of the grid brings it
+/// to 5-10 km/h without a 5 km/h knock leaving more than 1 mm (see
+/// RESULTS.md).
 pub fn recommended() -> MaterialTable {
     MaterialTable(vec![
         Material {
-            modulus_pa: 0.8e6,
-            yield_strain: 0.012,
-            elastic_limit_m: 0.01,
+            modulus_pa: 0.78e6,
+            yield_strain: 0.006,
+            elastic_limit_m: 0.02,
             ..Material::STEEL
         },
         Material {
-            modulus_pa: 0.8e6 * 0.19 / 1.2,
+            modulus_pa: 0.1235e6,
             elastic_limit_m: 0.06,
             ..Material::PLASTIC_BUMPER
         },
@@ -80,9 +85,10 @@ impl Curve {
 
     /// Front over rear displacement at 50 km/h.
     pub fn front_rear_50(&self) -> Option<f32> {
-        self.runs.iter().find(|(v, _)| *v == 50.0).map(|(_, r)| {
-            r.front_displacement_m / r.rear_displacement_m.max(1e-6)
-        })
+        self.runs
+            .iter()
+            .find(|(v, _)| *v == 50.0)
+            .map(|(_, r)| r.front_displacement_m / r.rear_displacement_m.max(1e-6))
     }
 
     /// Whether every target and core test holds.
@@ -90,7 +96,9 @@ impl Curve {
         let fit_ok = self
             .fit
             .is_some_and(|l| (5.0..=10.0).contains(&l.b0) && l.r2 >= 0.95);
-        let c56 = self.crush_at(56.0).is_some_and(|c| (0.4..=0.7).contains(&c));
+        let c56 = self
+            .crush_at(56.0)
+            .is_some_and(|c| (0.4..=0.7).contains(&c));
         fit_ok && c56 && self.passes_core_tests()
     }
 
@@ -212,7 +220,11 @@ pub fn run(opts: &RunOptions) -> Result<Value, LabError> {
     output::ensure_dir(&opts.out)?;
     let car = car::load(opts.mesh.as_deref())?;
     let speeds = speeds();
-    let grid = if opts.quick { Vec::new() } else { search_grid() };
+    let grid = if opts.quick {
+        Vec::new()
+    } else {
+        search_grid()
+    };
     let pb = progress::bar(2 + grid.len() as u64, "crush");
     let default = curve(&car.mesh, &MaterialTable::default(), &speeds)?;
     pb.inc(1);
@@ -306,10 +318,7 @@ pub fn run(opts: &RunOptions) -> Result<Value, LabError> {
                 .map(|(_, r)| f64::from(r.residual_crush_m))
                 .fold(0.0, f64::max);
             series.push(Series {
-                label: format!(
-                    "{name}: V = {:.1} + {:.1} C (R² {:.3})",
-                    l.b0, l.b1, l.r2
-                ),
+                label: format!("{name}: V = {:.1} + {:.1} C (R² {:.3})", l.b0, l.b1, l.r2),
                 points: vec![(0.0, l.b0), (cmax, l.b0 + l.b1 * cmax)],
                 line: true,
             });
@@ -318,7 +327,10 @@ pub fn run(opts: &RunOptions) -> Result<Value, LabError> {
     chart::xy(
         &opts.out.join("crush.svg"),
         &Axes {
-            title: format!("Residual crush vs impact speed, rigid wall ({}, 1270 kg)", car.name),
+            title: format!(
+                "Residual crush vs impact speed, rigid wall ({}, 1270 kg)",
+                car.name
+            ),
             x_label: "residual crush C, m".into(),
             y_label: "impact speed V, km/h".into(),
             log_x: false,

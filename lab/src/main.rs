@@ -9,7 +9,10 @@ use clap::{Parser, Subcommand};
 use crumple_lab::{crush, report, scaling, stability, tradeoff, LabError, RunOptions};
 
 #[derive(Parser, Debug)]
-#[command(name = "crumple-lab", about = "Experiments on crumple's deformation core")]
+#[command(
+    name = "crumple-lab",
+    about = "Experiments on crumple's deformation core"
+)]
 struct Cli {
     #[command(subcommand)]
     experiment: Experiment,

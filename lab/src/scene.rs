@@ -41,10 +41,7 @@ impl SceneTiming {
 }
 
 /// Builds the world of a crash scene: returns it with the car.
-pub fn build(
-    model: Arc<CarModel>,
-    cfg: &CrashConfig,
-) -> Result<(World, CarId), LabError> {
+pub fn build(model: Arc<CarModel>, cfg: &CrashConfig) -> Result<(World, CarId), LabError> {
     let mut world = World::new(WorldParams {
         sim: cfg.sim,
         ..WorldParams::default()

@@ -1,5 +1,295 @@
-//! stability
-use serde_json::Value;
-use crate::{LabError, RunOptions};
-/// Runs the experiment.
-pub fn run(_opts: &RunOptions) -> Result<Value, LabError> { Ok(Value::Null) }
+//! Experiment `stability`: which time steps each method survives.
+//!
+//! Methods: explicit Euler and symplectic Euler mass-spring
+//! ([`crate::mass_spring`], written here on the same control mesh), and the
+//! crate's PBD and XPBD (`crumple_shared::world` with `SimParams { dt,
+//! solver, .. }`, 4 substeps per tick plus the automatic extra substeps of
+//! fast cars). Sweep: tick `dt` from 1/2000 s to 1/15 s x stiffness (every
+//! material's modulus scaled) x impact speed (up to 300 km/h), a rigid wall
+//! 0.5 m ahead, simulated until 0.4 s after the nose would reach the wall.
+//!
+//! A run fails on NaN/Inf, on energy growth above 10 %, or when a point
+//! leaves its maximum-deviation bound (1.2 m from rest, in the car frame).
+//! Energy: for the mass-spring methods, kinetic energy of points and core
+//! plus the springs' and the wall's potential energy; for the world, the
+//! kinetic energy of the control points' masses (which sum to the car's
+//! mass) at their world velocities plus the body's height in gravity (the
+//! world's elastic energy is implicit in its constraints and not counted).
+
+use crumple_shared::scenario::{Barrier, CrashConfig};
+use crumple_shared::solver::{MaterialTable, SimParams, SolverKind};
+use crumple_shared::world::CarInput;
+use serde_json::{json, Value};
+
+use crate::chart;
+use crate::mass_spring::{Integrator, MassSpring, Outcome};
+use crate::output::{self, f, round, Csv};
+use crate::{car, progress, scene, LabError, RunOptions};
+
+/// The methods compared.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Method {
+    /// Explicit Euler mass-spring.
+    ExplicitEuler,
+    /// Symplectic Euler mass-spring (Rigs of Rods style).
+    SymplecticEuler,
+    /// The crate's PBD.
+    Pbd,
+    /// The crate's XPBD.
+    Xpbd,
+}
+
+impl Method {
+    /// Key in the summary and file names.
+    pub fn key(self) -> &'static str {
+        match self {
+            Self::ExplicitEuler => "explicit_euler",
+            Self::SymplecticEuler => "symplectic_euler",
+            Self::Pbd => "pbd",
+            Self::Xpbd => "xpbd",
+        }
+    }
+}
+
+const METHODS: [Method; 4] = [
+    Method::ExplicitEuler,
+    Method::SymplecticEuler,
+    Method::Pbd,
+    Method::Xpbd,
+];
+
+const GAP_M: f32 = 0.5;
+const MAX_DEV_M: f32 = 1.2;
+
+fn table(scale: f32) -> MaterialTable {
+    let mut t = MaterialTable::default();
+    for m in &mut t.0 {
+        m.modulus_pa *= scale;
+    }
+    t
+}
+
+/// Runs the car through the crate's world and classifies the outcome.
+fn world_run(
+    mesh: &crumple_shared::mesh::RenderMesh,
+    solver: SolverKind,
+    dt: f32,
+    scale: f32,
+    speed_kmh: f32,
+    secs: f32,
+) -> Result<Outcome, LabError> {
+    let cfg = CrashConfig {
+        speed_kmh,
+        sim: SimParams {
+            dt,
+            solver,
+            ..SimParams::default()
+        },
+        barrier: Barrier::Wall,
+        gap_m: GAP_M,
+        materials: table(scale),
+        ..CrashConfig::default()
+    };
+    let model = scene::model(mesh, &cfg)?;
+    let (mut world, car) = scene::build(model.clone(), &cfg)?;
+    let g = world.params().gravity_m_s2;
+    let y0 = world.snapshot(car)?.position.y;
+    // Kinetic energy of the control points' masses (they sum to the car's
+    // mass) at their world velocities (body velocity, rotation and their
+    // own motion in the car frame), plus the body's height.
+    let energy = |w: &crumple_shared::world::World| -> Result<f64, LabError> {
+        let s = w.snapshot(car)?;
+        let d = w.deformable(car)?;
+        let ke: f64 = d
+            .velocities()
+            .iter()
+            .zip(d.positions())
+            .enumerate()
+            .map(|(i, (v, p))| {
+                let world_v = s.linvel + s.angvel.cross(s.rotation * *p) + s.rotation * *v;
+                0.5 * f64::from(d.mass(i)) * f64::from(world_v.length_squared())
+            })
+            .sum();
+        Ok(ke + f64::from(model.mass_kg) * f64::from(g) * f64::from(s.position.y - y0))
+    };
+    let e0 = energy(&world)?;
+    let mut ratio = 1.0f64;
+    let steps = (secs / dt).ceil() as u64;
+    for _ in 0..steps {
+        world.step(&[(car, CarInput::default())]);
+        let d = world.deformable(car)?;
+        let finite = d.positions().iter().all(|p| p.is_finite());
+        let e = energy(&world)?;
+        ratio = ratio.max(e / e0);
+        let class = if !finite || !e.is_finite() {
+            3
+        } else if !d.within_deviation(1e-4) {
+            2
+        } else if ratio > 1.1 {
+            1
+        } else {
+            continue;
+        };
+        return Ok(Outcome {
+            class,
+            max_energy_ratio: ratio,
+        });
+    }
+    Ok(Outcome {
+        class: 0,
+        max_energy_ratio: ratio,
+    })
+}
+
+fn dt_label(dt: f32) -> String {
+    format!("1/{}", (1.0 / dt).round())
+}
+
+/// Runs the experiment and returns its summary.
+pub fn run(opts: &RunOptions) -> Result<Value, LabError> {
+    output::ensure_dir(&opts.out)?;
+    let car = car::load(opts.mesh.as_deref())?;
+    let rates: Vec<f32> = if opts.quick {
+        vec![2000.0, 240.0, 60.0, 15.0]
+    } else {
+        vec![2000.0, 1000.0, 500.0, 240.0, 120.0, 60.0, 30.0, 15.0]
+    };
+    let dts: Vec<f32> = rates.iter().map(|r| 1.0 / r).collect();
+    let scales: Vec<f32> = if opts.quick {
+        vec![1.0, 10.0]
+    } else {
+        vec![0.3, 1.0, 3.0, 10.0]
+    };
+    let speeds: Vec<f32> = if opts.quick {
+        vec![50.0, 300.0]
+    } else {
+        vec![50.0, 150.0, 300.0]
+    };
+    let rows: Vec<(f32, f32)> = scales
+        .iter()
+        .flat_map(|&s| speeds.iter().map(move |&v| (s, v)))
+        .collect();
+    let total = (METHODS.len() * rows.len() * dts.len()) as u64;
+    let pb = progress::bar(total, "stability");
+
+    let mut csv = Csv::new(&[
+        "method",
+        "stiffness_scale",
+        "speed_kmh",
+        "dt_s",
+        "omega_max_rad_s",
+        "omega_dt",
+        "outcome",
+        "max_energy_ratio",
+    ]);
+    let mut summary = serde_json::Map::new();
+    let mut failures_ours = Vec::new();
+    let mut omega_dt_fail = serde_json::Map::new();
+    for method in METHODS {
+        let mut cells = vec![vec![0usize; dts.len()]; rows.len()];
+        let mut notes = vec![vec![String::new(); dts.len()]; rows.len()];
+        let mut first_fail_omega_dt = f64::INFINITY;
+        for (r, &(scale, speed)) in rows.iter().enumerate() {
+            let model = scene::model(
+                &car.mesh,
+                &CrashConfig {
+                    materials: table(scale),
+                    ..CrashConfig::default()
+                },
+            )?;
+            let v = speed / 3.6;
+            let secs = GAP_M / v + 0.4;
+            let omega = MassSpring::new(&model, v, GAP_M, MAX_DEV_M)?.omega_max();
+            for (c, &dt) in dts.iter().enumerate() {
+                let outcome = match method {
+                    Method::ExplicitEuler | Method::SymplecticEuler => {
+                        let integ = if method == Method::ExplicitEuler {
+                            Integrator::ExplicitEuler
+                        } else {
+                            Integrator::SymplecticEuler
+                        };
+                        let mut ms = MassSpring::new(&model, v, GAP_M, MAX_DEV_M)?;
+                        ms.run(integ, dt, (secs / dt).ceil() as u64)
+                    }
+                    Method::Pbd => world_run(&car.mesh, SolverKind::Pbd, dt, scale, speed, secs)?,
+                    Method::Xpbd => world_run(&car.mesh, SolverKind::Xpbd, dt, scale, speed, secs)?,
+                };
+                let wdt = omega * f64::from(dt);
+                cells[r][c] = outcome.class;
+                notes[r][c] = format!("ωdt {wdt:.2}");
+                if outcome.class != 0 {
+                    first_fail_omega_dt = first_fail_omega_dt.min(wdt);
+                    if matches!(method, Method::Pbd | Method::Xpbd) {
+                        failures_ours.push(json!({
+                            "method": method.key(),
+                            "stiffness_scale": scale,
+                            "speed_kmh": speed,
+                            "dt_s": dt,
+                            "outcome": chart::CLASSES[outcome.class].0,
+                            "max_energy_ratio": round(outcome.max_energy_ratio, 4),
+                        }));
+                    }
+                }
+                csv.row(&[
+                    method.key().into(),
+                    scale.to_string(),
+                    speed.to_string(),
+                    f(f64::from(dt)),
+                    f(omega),
+                    f(wdt),
+                    chart::CLASSES[outcome.class].0.into(),
+                    f(outcome.max_energy_ratio),
+                ]);
+                pb.inc(1);
+            }
+        }
+        // Largest dt at which this and every smaller dt is stable in every row.
+        let mut largest = None;
+        for (c, &dt) in dts.iter().enumerate() {
+            if rows.iter().enumerate().all(|(r, _)| cells[r][c] == 0) {
+                largest = Some(dt);
+            } else {
+                break;
+            }
+        }
+        summary.insert(method.key().into(), json!(largest));
+        omega_dt_fail.insert(
+            method.key().into(),
+            if first_fail_omega_dt.is_finite() {
+                round(first_fail_omega_dt, 3)
+            } else {
+                Value::Null
+            },
+        );
+        let row_labels: Vec<String> = rows
+            .iter()
+            .map(|(s, v)| format!("stiffness x{s}, {v} km/h"))
+            .collect();
+        let col_labels: Vec<String> = dts.iter().map(|&d| format!("dt {}", dt_label(d))).collect();
+        chart::heat_map(
+            &opts.out.join(format!("stability_{}.svg", method.key())),
+            &format!(
+                "Stability: {} ({})",
+                method.key().replace('_', " "),
+                car.name
+            ),
+            &col_labels,
+            &row_labels,
+            &cells,
+            &notes,
+        )?;
+    }
+    pb.finish_and_clear();
+    csv.write(&opts.out, "stability.csv")?;
+    Ok(json!({
+        "experiment": "stability",
+        "mesh": car.name,
+        "quick": opts.quick,
+        "dt_s": dts,
+        "stiffness_scales": scales,
+        "speeds_kmh": speeds,
+        "largest_stable_dt_s": summary,
+        "smallest_failing_omega_dt": omega_dt_fail,
+        "failures_pbd_xpbd": failures_ours,
+    }))
+}

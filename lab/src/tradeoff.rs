@@ -153,7 +153,11 @@ pub fn scenes() -> [(&'static str, Barrier); 2] {
 /// Runs one scene with `run_crash` and its timed replica; returns the report
 /// with the simulation µs per tick and the fraction of ticks whose damage
 /// changed.
-fn crash(mesh: &RenderMesh, sim: SimCfg, barrier: Barrier) -> Result<(CrashReport, f64, f64), LabError> {
+fn crash(
+    mesh: &RenderMesh,
+    sim: SimCfg,
+    barrier: Barrier,
+) -> Result<(CrashReport, f64, f64), LabError> {
     let cfg = CrashConfig {
         speed_kmh: 50.0,
         control_points: sim.n,
@@ -279,7 +283,7 @@ pub fn run(opts: &RunOptions) -> Result<Value, LabError> {
         for &alpha in &sw.alphas {
             for &k in &sw.ks {
                 let key = (sim.n, alpha.to_bits(), k);
-                if !weights.contains_key(&key) {
+                if let std::collections::btree_map::Entry::Vacant(slot) = weights.entry(key) {
                     let w = SkinWeights::compute(
                         &reports[0].rest_points,
                         &mesh.positions,
@@ -290,7 +294,7 @@ pub fn run(opts: &RunOptions) -> Result<Value, LabError> {
                     let secs = best_of(3, || {
                         let _ = s.rebuild_full(&dmg);
                     });
-                    weights.insert(key, (w, secs * 1e6));
+                    slot.insert((w, secs * 1e6));
                 }
                 let Some((w, skin_us)) = weights.get(&key) else {
                     continue;
@@ -404,9 +408,9 @@ pub fn run(opts: &RunOptions) -> Result<Value, LabError> {
     });
     let default = default
         .or_else(|| {
-            points.iter().find(|p| {
-                p.sim.n == 60 && p.sim.solver == SolverKind::Xpbd && p.sim.substeps == 4
-            })
+            points
+                .iter()
+                .find(|p| p.sim.n == 60 && p.sim.solver == SolverKind::Xpbd && p.sim.substeps == 4)
         })
         .ok_or_else(|| LabError::Empty("no default configuration in the sweep".into()))?;
     // RMS error against N for the default solver setting (XPBD, 4 substeps,
@@ -440,7 +444,7 @@ pub fn run(opts: &RunOptions) -> Result<Value, LabError> {
             "k": 0,
             "scenes": ref_figures,
         },
-        "best_rms_mm": points.iter().map(|p| p.rms_mm).fold(f64::INFINITY, f64::min),
+        "best_rms_mm": round(points.iter().map(|p| p.rms_mm).fold(f64::INFINITY, f64::min), 3),
         "configurations": points.len(),
         "cheapest_within_5mm": cheapest.map(Point::describe),
         "default_rms_mm": round(default.rms_mm, 3),
