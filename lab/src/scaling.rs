@@ -1,7 +1,328 @@
-//! scaling
-use crate::{LabError, RunOptions};
-use serde_json::Value;
-/// Runs the experiment.
-pub fn run(_opts: &RunOptions) -> Result<Value, LabError> {
-    Ok(Value::Null)
+//! Experiment `scaling`: what the server and the clients pay as the scene
+//! grows.
+//!
+//! World: `n` cars on a grid (lanes 6 m apart, rows 15 m apart), each
+//! driving at 50 km/h into its own wall 0.5 m ahead (crashing), or the same
+//! grid parked until every car sleeps (sleeping). Cost per car per tick: the
+//! wall time of `World::step` over 10 impact ticks from the first contact
+//! (crashing) or 60 ticks (sleeping), divided by ticks and cars.
+//!
+//! Skinning: the car subdivided (`RenderMesh::subdivided_to`) to about 10k
+//! to 900k vertices (a subdivision level that overshoots a target by more
+//! than 10 % is truncated to its first `target` vertices and the triangles
+//! among them: the cost per vertex is what is measured), 60 control points,
+//! k = 8, alpha = 4, positions only. Full rebuild and an incremental one
+//! after a 3-point dent (best of 5 each), against a memory copy of the same
+//! bytes the full kernel reads and writes (`bytes_per_vertex` of the weights
+//! plus the rest position read and the accumulator and position written,
+//! 68 B per vertex for k = 8), measured in the same run.
+
+use std::hint::black_box;
+use std::sync::Arc;
+
+use crumple_shared::mesh::{MeshLimits, RenderMesh};
+use crumple_shared::quant::QDisp;
+use crumple_shared::skin::{SkinParams, SkinWeights, Skinner};
+use crumple_shared::world::{CarId, CarModel, Obstacle, Spawn, World, WorldParams};
+use glam::Vec3;
+use serde_json::{json, Value};
+
+use crate::chart::{self, Axes, Series};
+use crate::output::{self, f, round, Csv};
+use crate::timing::best_of;
+use crate::{car, progress, LabError, RunOptions};
+
+const IMPACT_TICKS: u32 = 10;
+const SLEEP_TICKS: u32 = 60;
+
+/// World cost of `n` cars: µs per car per tick.
+fn world_cost(model: &Arc<CarModel>, n: usize, crashing: bool) -> Result<f64, LabError> {
+    let mut w = World::new(WorldParams::default())?;
+    let cols = (n as f64).sqrt().ceil().max(1.0) as usize;
+    let mut cars: Vec<CarId> = Vec::with_capacity(n);
+    for i in 0..n {
+        let (row, col) = (i / cols, i % cols);
+        let pos = Vec3::new(row as f32 * 15.0, 0.0, col as f32 * 6.0);
+        if crashing {
+            w.add_obstacle(Obstacle::Wall {
+                centre: pos + Vec3::new(model.bounds.1.x + 0.5 + 0.5, 0.0, 0.0),
+                half_extents: Vec3::new(0.5, 1.5, 2.0),
+                yaw: 0.0,
+            })?;
+        }
+        cars.push(w.spawn_car(
+            model.clone(),
+            Spawn {
+                position: pos,
+                yaw: 0.0,
+                speed_m_s: if crashing { 50.0 / 3.6 } else { 0.0 },
+            },
+        )?);
+    }
+    let ticks = if crashing {
+        for _ in 0..120 {
+            if w.step(&[]).contacts > 0 {
+                break;
+            }
+        }
+        IMPACT_TICKS
+    } else {
+        for _ in 0..1200 {
+            w.step(&[]);
+            let mut all = true;
+            for &c in &cars {
+                all &= w.is_asleep(c)?;
+            }
+            if all {
+                break;
+            }
+        }
+        SLEEP_TICKS
+    };
+    let start = std::time::Instant::now();
+    for _ in 0..ticks {
+        black_box(w.step(&[]));
+    }
+    let s = start.elapsed().as_secs_f64();
+    Ok(s * 1e6 / (f64::from(ticks) * n as f64))
+}
+
+/// The car subdivided to about `target` vertices (see the module docs).
+pub fn mesh_with_vertices(base: &RenderMesh, target: usize) -> Result<RenderMesh, LabError> {
+    let m = base.subdivided_to(target);
+    if m.positions.len() <= target + target / 10 {
+        return Ok(m);
+    }
+    let positions = m.positions[..target].to_vec();
+    let triangles: Vec<[u32; 3]> = m
+        .triangles
+        .iter()
+        .copied()
+        .filter(|t| t.iter().all(|&v| (v as usize) < target))
+        .collect();
+    Ok(RenderMesh::new(
+        positions,
+        triangles,
+        &MeshLimits::default(),
+    )?)
+}
+
+/// A deterministic displacement per control point (LCG), within ±`range` quanta.
+fn displacements(n: usize, range: i32) -> Vec<QDisp> {
+    let mut s: u64 = 2015;
+    let mut next = || {
+        s = s
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((s >> 33) as i64 % (2 * i64::from(range) + 1)) as i32 - range
+    };
+    (0..n).map(|_| QDisp([next(), next(), next()])).collect()
+}
+
+/// Skinning figures at one size.
+#[derive(Clone, Copy, Debug)]
+struct SkinRow {
+    vertices: usize,
+    bytes_per_vertex: usize,
+    full_ms: f64,
+    incremental_ms: f64,
+    incremental_vertices: u32,
+    copy_ms: f64,
+}
+
+fn skin_row(mesh: &RenderMesh, control: &[Vec3]) -> Result<SkinRow, LabError> {
+    let w = SkinWeights::compute(control, &mesh.positions, &SkinParams::default())?;
+    let bpv = w.bytes_per_vertex() + 3 * size_of::<Vec3>();
+    let nv = mesh.positions.len();
+    let mut s = Skinner::positions_only(mesh, w)?;
+    let disp = displacements(control.len(), 2000);
+    let full = best_of(5, || {
+        let _ = s.rebuild_full(black_box(&disp));
+    });
+    let mut dented = disp.clone();
+    for i in [0usize, 1, 5] {
+        if let Some(d) = dented.get_mut(i) {
+            d.0[0] += 800;
+            d.0[2] += 1200;
+        }
+    }
+    let mut stats = s.update(&dented)?;
+    let mut flip = false;
+    let inc = best_of(5, || {
+        flip = !flip;
+        if let Ok(st) = s.update(black_box(if flip { &disp } else { &dented })) {
+            stats = st;
+        }
+    });
+    let half = bpv * nv / 2;
+    let src = vec![1u8; half];
+    let mut dst = vec![0u8; half];
+    let copy = best_of(5, || {
+        dst.copy_from_slice(black_box(&src));
+        black_box(&dst);
+    });
+    Ok(SkinRow {
+        vertices: nv,
+        bytes_per_vertex: bpv,
+        full_ms: full * 1e3,
+        incremental_ms: inc * 1e3,
+        incremental_vertices: stats.vertices_moved,
+        copy_ms: copy * 1e3,
+    })
+}
+
+/// Runs the experiment and returns its summary.
+pub fn run(opts: &RunOptions) -> Result<Value, LabError> {
+    output::ensure_dir(&opts.out)?;
+    let car = car::load(opts.mesh.as_deref())?;
+    let counts: Vec<usize> = if opts.quick {
+        vec![1, 10, 50]
+    } else {
+        vec![1, 10, 100, 500, 1000, 2000]
+    };
+    let sizes: Vec<usize> = if opts.quick {
+        vec![10_000, 900_000]
+    } else {
+        vec![10_000, 30_000, 100_000, 300_000, 900_000]
+    };
+    let pb = progress::bar((2 * counts.len() + sizes.len()) as u64, "scaling");
+    let model = Arc::new(CarModel::new(&car.mesh, 60, 1270.0)?);
+
+    let mut wcsv = Csv::new(&[
+        "cars",
+        "crashing_us_per_car_tick",
+        "sleeping_us_per_car_tick",
+    ]);
+    let mut world_rows = Vec::new();
+    for &n in &counts {
+        let crash = world_cost(&model, n, true)?;
+        pb.inc(1);
+        let sleep = world_cost(&model, n, false)?;
+        pb.inc(1);
+        wcsv.row(&[n.to_string(), f(crash), f(sleep)]);
+        world_rows.push((n, crash, sleep));
+    }
+    wcsv.write(&opts.out, "scaling_world.csv")?;
+
+    let mut scsv = Csv::new(&[
+        "vertices",
+        "kernel_bytes_per_vertex",
+        "full_ms",
+        "incremental_ms",
+        "incremental_vertices",
+        "copy_same_bytes_ms",
+        "full_over_copy",
+    ]);
+    let mut skin_rows = Vec::new();
+    for &target in &sizes {
+        let mesh = mesh_with_vertices(&car.mesh, target)?;
+        let row = skin_row(&mesh, &model.control.rest)?;
+        scsv.row(&[
+            row.vertices.to_string(),
+            row.bytes_per_vertex.to_string(),
+            f(row.full_ms),
+            f(row.incremental_ms),
+            row.incremental_vertices.to_string(),
+            f(row.copy_ms),
+            f(row.full_ms / row.copy_ms),
+        ]);
+        skin_rows.push(row);
+        pb.inc(1);
+    }
+    pb.finish_and_clear();
+    scsv.write(&opts.out, "scaling_skin.csv")?;
+
+    chart::xy(
+        &opts.out.join("scaling_world.svg"),
+        &Axes {
+            title: format!(
+                "World tick cost per car ({}, N = 60, XPBD 4 substeps)",
+                car.name
+            ),
+            x_label: "cars in the world".into(),
+            y_label: "µs per car per tick".into(),
+            log_x: true,
+            log_y: true,
+        },
+        &[
+            Series {
+                label: "crashing into walls".into(),
+                points: world_rows.iter().map(|r| (r.0 as f64, r.1)).collect(),
+                line: true,
+            },
+            Series {
+                label: "asleep".into(),
+                points: world_rows.iter().map(|r| (r.0 as f64, r.2)).collect(),
+                line: true,
+            },
+        ],
+    )?;
+    let pts = |g: fn(&SkinRow) -> f64| -> Vec<(f64, f64)> {
+        skin_rows
+            .iter()
+            .map(|r| (r.vertices as f64, g(r)))
+            .collect()
+    };
+    chart::xy(
+        &opts.out.join("scaling_skin.svg"),
+        &Axes {
+            title: format!(
+                "Skinning cost vs vertices ({} subdivided, 60 points, k = 8)",
+                car.name
+            ),
+            x_label: "render vertices".into(),
+            y_label: "ms".into(),
+            log_x: true,
+            log_y: true,
+        },
+        &[
+            Series {
+                label: "full rebuild (positions)".into(),
+                points: pts(|r| r.full_ms),
+                line: true,
+            },
+            Series {
+                label: "incremental, 3-point dent".into(),
+                points: pts(|r| r.incremental_ms),
+                line: true,
+            },
+            Series {
+                label: "memcpy of the kernel's bytes".into(),
+                points: pts(|r| r.copy_ms),
+                line: true,
+            },
+        ],
+    )?;
+
+    let (n_max, crash_max, sleep_max) = world_rows
+        .last()
+        .copied()
+        .ok_or_else(|| LabError::Empty("no world rows".into()))?;
+    let big = skin_rows
+        .iter()
+        .min_by_key(|r| r.vertices.abs_diff(900_000))
+        .copied()
+        .ok_or_else(|| LabError::Empty("no skin rows".into()))?;
+    Ok(json!({
+        "experiment": "scaling",
+        "mesh": car.name,
+        "quick": opts.quick,
+        "world": world_rows.iter().map(|r| json!({"cars": r.0, "crashing_us_per_car_tick": round(r.1, 2), "sleeping_us_per_car_tick": round(r.2, 3)})).collect::<Vec<_>>(),
+        "crashing_cars_per_core_60hz": round(1e6 / 60.0 / crash_max, 1),
+        "sleeping_to_crashing_cost_ratio": round(sleep_max / crash_max, 5),
+        "at_cars": n_max,
+        "skin": skin_rows.iter().map(|r| json!({
+            "vertices": r.vertices,
+            "full_ms": round(r.full_ms, 3),
+            "incremental_ms": round(r.incremental_ms, 3),
+            "incremental_vertices": r.incremental_vertices,
+            "copy_ms": round(r.copy_ms, 3),
+        })).collect::<Vec<_>>(),
+        "skin_vertices_900k": big.vertices,
+        "skin_kernel_bytes_per_vertex": big.bytes_per_vertex,
+        "skin_full_900k_ms": round(big.full_ms, 3),
+        "skin_incremental_900k_ms": round(big.incremental_ms, 3),
+        "skin_copy_900k_ms": round(big.copy_ms, 3),
+        "skin_ratio_to_bandwidth_900k": round(big.full_ms / big.copy_ms, 2),
+    }))
 }
