@@ -42,7 +42,9 @@ enum Experiment {
     Scaling(Common),
     /// Residual crush against speed, Campbell fit, recommended materials.
     Crush(Common),
-    /// Every experiment into OUT/<experiment>/ and OUT/RESULTS.md.
+    /// Every experiment into OUT/<experiment>/ (default car) and
+    /// OUT/real-car/ plus OUT/scaling/ (the real car: --mesh, else the cached
+    /// Trigger Rally Cordo WRC), then OUT/RESULTS.md.
     All(Common),
     /// Writes OUT/RESULTS.md from the summaries in OUT/<experiment>/.
     Report {
@@ -80,7 +82,9 @@ fn run(cli: Cli) -> Result<serde_json::Value, LabError> {
 fn main() -> ExitCode {
     match run(Cli::parse()) {
         Ok(summary) => {
-            println!("{summary}");
+            use std::io::Write as _;
+            // One JSON object on stdout; a closed pipe is not an error of ours.
+            let _ = writeln!(std::io::stdout(), "{summary}");
             ExitCode::SUCCESS
         }
         Err(e) => {

@@ -1,0 +1,81 @@
+//! Every Trigger Rally car body in the cache loads in our frame at a car's
+//! size, builds a control mesh, crashes and skins.
+
+#![allow(clippy::unwrap_used)] // tests unwrap what they set up
+
+use crumple_lab::car;
+use crumple_shared::scenario::{run_crash, CrashConfig};
+use crumple_shared::skin::{SkinParams, SkinWeights, Skinner};
+
+#[test]
+fn every_cached_car_loads_crashes_and_skins() {
+    let vehicles = car::cache_dir().join("vehicles");
+    let dirs = std::fs::read_dir(&vehicles).unwrap_or_else(|e| {
+        panic!(
+            "{}: {e}: car cache missing: run scripts/fetch-cars.sh first",
+            vehicles.display()
+        )
+    });
+    let mut bodies: Vec<_> = dirs
+        .filter_map(Result::ok)
+        .map(|d| {
+            let name = d.file_name().to_string_lossy().into_owned();
+            d.path().join(format!("{name}.obj"))
+        })
+        .filter(|p| p.is_file())
+        .collect();
+    bodies.sort();
+    assert!(
+        bodies.len() >= 3,
+        "expected Trigger Rally's cars in {}",
+        vehicles.display()
+    );
+    for path in &bodies {
+        let c = car::load(Some(path)).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        let (lo, hi) = c.mesh.bounds();
+        let size = hi - lo;
+        // Our frame: +X forward (longest), +Y up (lowest), metres.
+        assert!(
+            (3.0..5.5).contains(&size.x) && size.x > size.z && size.z > 1.2 && size.y < size.z,
+            "{}: size {size:?} is not a car in our frame",
+            path.display()
+        );
+        let report = run_crash(
+            &c.mesh,
+            &CrashConfig {
+                speed_kmh: 40.0,
+                ..CrashConfig::default()
+            },
+        )
+        .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        assert!(
+            report.finite && report.max_deviation_ok,
+            "{}: {report:?}",
+            path.display()
+        );
+        assert!(
+            report.residual_crush_m > 0.01,
+            "{}: {report:?}",
+            path.display()
+        );
+        let w = SkinWeights::compute(
+            &report.rest_points,
+            &c.mesh.positions,
+            &SkinParams::default(),
+        )
+        .unwrap();
+        let mut s = Skinner::new(&c.mesh, w).unwrap();
+        s.rebuild_full(&report.damage).unwrap();
+        let moved = s
+            .positions()
+            .iter()
+            .zip(&c.mesh.positions)
+            .filter(|(a, b)| a.distance(**b) > 0.01)
+            .count();
+        assert!(
+            moved > 0,
+            "{}: the dent shows on the skinned mesh",
+            path.display()
+        );
+    }
+}
