@@ -186,6 +186,33 @@ pub fn write(out: &Path) -> Result<Value, LabError> {
         }
         match get(&s, "experiment").as_str() {
             Some("stability") => {
+                let _ = writeln!(
+                    md,
+                    "\nLargest stable dt (s) per case: it and every smaller dt of the sweep \
+                     pass (— : fails already at the smallest dt).\n\n\
+                     | stiffness × | km/h | explicit Euler | symplectic Euler | PBD | XPBD |\n|---|---|---|---|---|---|"
+                );
+                for c in s["largest_stable_dt_s_by_case"]
+                    .as_array()
+                    .cloned()
+                    .unwrap_or_default()
+                {
+                    let dt = |k: &str| {
+                        c[k].as_f64()
+                            .map_or("—".to_string(), |d| format!("1/{}", (1.0 / d).round()))
+                    };
+                    row(
+                        &mut md,
+                        &[
+                            show(&c["stiffness_scale"]),
+                            show(&c["speed_kmh"]),
+                            dt("explicit_euler"),
+                            dt("symplectic_euler"),
+                            dt("pbd"),
+                            dt("xpbd"),
+                        ],
+                    );
+                }
                 let fails = s["failures_pbd_xpbd"]
                     .as_array()
                     .cloned()

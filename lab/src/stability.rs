@@ -185,6 +185,15 @@ pub fn run(opts: &RunOptions) -> Result<Value, LabError> {
     let mut summary = serde_json::Map::new();
     let mut failures_ours = Vec::new();
     let mut omega_dt_fail = serde_json::Map::new();
+    let mut by_case: Vec<serde_json::Map<String, Value>> = rows
+        .iter()
+        .map(|&(scale, speed)| {
+            let mut m = serde_json::Map::new();
+            m.insert("stiffness_scale".into(), round(f64::from(scale), 3));
+            m.insert("speed_kmh".into(), json!(speed));
+            m
+        })
+        .collect();
     for method in METHODS {
         let mut cells = vec![vec![0usize; dts.len()]; rows.len()];
         let mut notes = vec![vec![String::new(); dts.len()]; rows.len()];
@@ -222,9 +231,9 @@ pub fn run(opts: &RunOptions) -> Result<Value, LabError> {
                     if matches!(method, Method::Pbd | Method::Xpbd) {
                         failures_ours.push(json!({
                             "method": method.key(),
-                            "stiffness_scale": scale,
+                            "stiffness_scale": round(f64::from(scale), 3),
                             "speed_kmh": speed,
-                            "dt_s": dt,
+                            "dt_s": round(f64::from(dt), 6),
                             "outcome": chart::CLASSES[outcome.class].0,
                             "max_energy_ratio": round(outcome.max_energy_ratio, 4),
                         }));
@@ -243,6 +252,19 @@ pub fn run(opts: &RunOptions) -> Result<Value, LabError> {
                 pb.inc(1);
             }
         }
+        // Per case: the largest dt at which it and every smaller dt is stable.
+        for (r, case) in by_case.iter_mut().enumerate() {
+            let largest = dts
+                .iter()
+                .enumerate()
+                .take_while(|(c, _)| cells[r][*c] == 0)
+                .last()
+                .map(|(_, &dt)| dt);
+            case.insert(
+                method.key().into(),
+                largest.map_or(Value::Null, |d| round(f64::from(d), 6)),
+            );
+        }
         // Largest dt at which this and every smaller dt is stable in every row.
         let mut largest = None;
         for (c, &dt) in dts.iter().enumerate() {
@@ -252,7 +274,10 @@ pub fn run(opts: &RunOptions) -> Result<Value, LabError> {
                 break;
             }
         }
-        summary.insert(method.key().into(), json!(largest));
+        summary.insert(
+            method.key().into(),
+            largest.map_or(Value::Null, |d| round(f64::from(d), 6)),
+        );
         omega_dt_fail.insert(
             method.key().into(),
             if first_fail_omega_dt.is_finite() {
@@ -285,10 +310,11 @@ pub fn run(opts: &RunOptions) -> Result<Value, LabError> {
         "experiment": "stability",
         "mesh": car.name,
         "quick": opts.quick,
-        "dt_s": dts,
-        "stiffness_scales": scales,
+        "dt_s": dts.iter().map(|&d| round(f64::from(d), 6)).collect::<Vec<_>>(),
+        "stiffness_scales": scales.iter().map(|&x| round(f64::from(x), 3)).collect::<Vec<_>>(),
         "speeds_kmh": speeds,
         "largest_stable_dt_s": summary,
+        "largest_stable_dt_s_by_case": by_case,
         "smallest_failing_omega_dt": omega_dt_fail,
         "failures_pbd_xpbd": failures_ours,
     }))
