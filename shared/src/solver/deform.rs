@@ -255,6 +255,8 @@ impl Deformable {
             let len2 = dev.length_squared();
             if len2 > max * max {
                 self.pos[i] = self.rest[i] + dev * (max / len2.sqrt());
+                // Crushed solid: the point stops moving relative to the car.
+                self.prev[i] = self.pos[i];
                 clamped = true;
             }
         }

@@ -32,6 +32,9 @@ pub(super) struct Target<'a> {
     pub(super) car: Option<usize>,
 }
 
+/// Fastest the bottoming impulse pushes a body out of an obstacle, m/s.
+const MAX_PUSH_OUT_M_S: f32 = 1.0;
+
 /// Depth below which a leftover penetration is ignored, m.
 const SLOP_M: f32 = 0.002;
 
@@ -204,8 +207,9 @@ pub(super) fn resolve_bottoming(
             }
             let n = out / depth;
             let vn = motion.velocity_at(world).dot(n);
-            // Push out at a fifth of the depth per substep.
-            let target_vn = 0.2 * depth / h;
+            // Push out at a fifth of the depth per substep, but never faster
+            // than MAX_PUSH_OUT_M_S: a deep penetration must not launch the car.
+            let target_vn = (0.2 * depth / h).min(MAX_PUSH_OUT_M_S);
             if vn >= target_vn {
                 continue;
             }
