@@ -1,4 +1,13 @@
-//! crumple-server: the authoritative QUIC server around `crumple-shared`.
+//! crumple-server: the authoritative server. It drives the deterministic core
+//! (`crumple-shared`) and its sans-IO replication sessions with tokio and
+//! quinn: accepts QUIC connections with a self-signed or loaded certificate,
+//! checks tokens, feeds client input into the world, ticks at a fixed rate,
+//! and sends each client what its session asks for (datagrams for transient
+//! transforms, the reliable stream for what must arrive).
 //!
-//! Not written yet: it arrives with the server issue. Until then the main job
-//! is the crash demo of `crumple-shared` (see README.md).
+//! What it does not do: no simulation or wire format of its own (those live
+//! in `crumple-shared`), no persistence yet, no matchmaking.
+
+pub mod arena;
+pub mod config;
+pub mod tls;

@@ -8,13 +8,15 @@
 //! fixed point ([`skin`]), and steps a world of cars and obstacles at a fixed
 //! tick ([`world`]). The quantised damage state ([`quant`]) is the truth that
 //! goes on the wire; [`digest`] hashes bit patterns so that tests (and peers)
-//! can compare states.
+//! can compare states. [`auth`] mints and verifies the HMAC-signed
+//! connection tokens (time passed in).
 //!
 //! What it does not do: no sockets, no clock, no OS randomness, no
 //! environment. Time is a tick number and randomness is a seed passed in.
 //! Networking, configuration and logging live in `crumple-server` and
 //! `crumple-client`.
 
+pub mod auth;
 pub mod codec;
 pub mod control;
 pub mod digest;

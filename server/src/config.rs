@@ -1,0 +1,117 @@
+//! Command-line and environment configuration of the server.
+
+use std::net::SocketAddr;
+use std::path::PathBuf;
+
+use clap::Parser;
+
+/// `crumple-server` flags; every flag also reads a `CRUMPLE_*` variable.
+#[derive(Clone, Debug, Parser, PartialEq)]
+#[command(name = "crumple-server", version, about = "Authoritative crumple vehicle-damage server (QUIC)")]
+pub struct ServerArgs {
+    /// UDP address to listen on (port 0 picks a free port; the JSON line says which).
+    #[arg(long, env = "CRUMPLE_BIND", default_value = "127.0.0.1:4433")]
+    pub bind: SocketAddr,
+    /// Simulation ticks per second.
+    #[arg(long, env = "CRUMPLE_TICK_HZ", default_value_t = 60, value_parser = clap::value_parser!(u32).range(1..=240))]
+    pub tick_hz: u32,
+    /// Most clients connected at once; more are refused with a reason.
+    #[arg(long, env = "CRUMPLE_MAX_CLIENTS", default_value_t = 64, value_parser = clap::value_parser!(u32).range(1..=1024))]
+    pub max_clients: u32,
+    /// Cars in the arena (the AI drives those that no client drives).
+    #[arg(long, env = "CRUMPLE_CARS", default_value_t = 8, value_parser = clap::value_parser!(u32).range(1..=256))]
+    pub cars: u32,
+    /// Control points per car (level of detail).
+    #[arg(long, env = "CRUMPLE_CONTROL_POINTS", default_value_t = 60, value_parser = clap::value_parser!(u32).range(8..=4096))]
+    pub control_points: u32,
+    /// Certificate chain, PEM (with `--key`); without it a self-signed one is generated.
+    #[arg(long, env = "CRUMPLE_CERT", requires = "key")]
+    pub cert: Option<PathBuf>,
+    /// Private key, PEM (with `--cert`).
+    #[arg(long, env = "CRUMPLE_KEY", requires = "cert")]
+    pub key: Option<PathBuf>,
+    /// Directory to write the generated certificate, key and `cert.sha256` into.
+    #[arg(long, env = "CRUMPLE_CERT_OUT")]
+    pub cert_out: Option<PathBuf>,
+    /// When set, clients must present a token signed with this secret.
+    #[arg(long, env = "CRUMPLE_TOKEN_SECRET", hide_env_values = true)]
+    pub token_secret: Option<String>,
+    /// Log filter for stderr (tracing EnvFilter syntax, e.g. `info` or `crumple_server=debug`).
+    #[arg(long, env = "CRUMPLE_LOG", default_value = "info")]
+    pub log: String,
+    /// Seed of the built-in AI.
+    #[arg(long, env = "CRUMPLE_SEED", default_value_t = 1)]
+    pub seed: u64,
+    /// Stop after this many ticks (0: run until SIGINT/SIGTERM).
+    #[arg(long, env = "CRUMPLE_MAX_TICKS", default_value_t = 0)]
+    pub max_ticks: u64,
+    /// Seconds between metrics log lines.
+    #[arg(long, env = "CRUMPLE_METRICS_EVERY_S", default_value_t = 10)]
+    pub metrics_every_s: u32,
+}
+
+impl ServerArgs {
+    /// Defaults for an in-process server on a free loopback port (tests, tools).
+    pub fn loopback() -> Self {
+        Self::parse_from(["crumple-server", "--bind", "127.0.0.1:0"])
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+    use super::*;
+
+    #[test]
+    fn cli_defaults() {
+        let a = ServerArgs::try_parse_from(["crumple-server"]).unwrap();
+        assert_eq!(a.bind, "127.0.0.1:4433".parse().unwrap());
+        assert_eq!(a.tick_hz, 60);
+        assert_eq!(a.cars, 8);
+        assert_eq!(a.control_points, 60);
+        assert!(a.cert.is_none() && a.token_secret.is_none());
+    }
+
+    #[test]
+    fn cli_flags_parse() {
+        let a = ServerArgs::try_parse_from([
+            "crumple-server",
+            "--bind",
+            "0.0.0.0:0",
+            "--tick-hz",
+            "30",
+            "--max-clients",
+            "4",
+            "--cars",
+            "3",
+            "--control-points",
+            "24",
+            "--cert-out",
+            "/tmp/x",
+            "--token-secret",
+            "s3",
+            "--log",
+            "debug",
+        ])
+        .unwrap();
+        assert_eq!(a.tick_hz, 30);
+        assert_eq!(a.max_clients, 4);
+        assert_eq!(a.cars, 3);
+        assert_eq!(a.control_points, 24);
+        assert_eq!(a.cert_out.as_deref(), Some(std::path::Path::new("/tmp/x")));
+        assert_eq!(a.token_secret.as_deref(), Some("s3"));
+    }
+
+    #[test]
+    fn cli_rejects_bad_values() {
+        for bad in [
+            &["crumple-server", "--tick-hz", "0"][..],
+            &["crumple-server", "--control-points", "3"],
+            &["crumple-server", "--cars", "0"],
+            &["crumple-server", "--bind", "nowhere"],
+            &["crumple-server", "--cert", "c.pem"],
+        ] {
+            assert!(ServerArgs::try_parse_from(bad).is_err(), "{bad:?}");
+        }
+    }
+}
