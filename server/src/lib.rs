@@ -9,5 +9,7 @@
 //! in `crumple-shared`), no persistence yet, no matchmaking.
 
 pub mod arena;
+pub mod limits;
+pub mod net;
 pub mod config;
 pub mod tls;

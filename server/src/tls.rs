@@ -81,12 +81,12 @@ impl ServerIdentity {
 
     /// Loads a PEM certificate chain and key.
     pub fn load(cert: &Path, key: &Path) -> Result<Self, TlsError> {
-        let pem = |path: &Path| {
+        fn pem(path: &Path) -> impl Fn(rustls::pki_types::pem::Error) -> TlsError + '_ {
             move |source| TlsError::Pem {
                 path: path.to_owned(),
                 source,
             }
-        };
+        }
         let chain = CertificateDer::pem_file_iter(cert)
             .map_err(pem(cert))?
             .collect::<Result<Vec<_>, _>>()
@@ -127,8 +127,7 @@ impl ServerIdentity {
     /// bidirectional stream per client, no unidirectional streams, bounded
     /// datagram buffers, a 10 s idle timeout.
     pub fn server_config(&self) -> Result<quinn::ServerConfig, TlsError> {
-        let provider = Arc::new(rustls::crypto::ring::default_provider());
-        let mut tls = rustls::ServerConfig::builder_with_provider(provider)
+        let mut tls = rustls::ServerConfig::builder_with_provider(crypto_provider())
             .with_protocol_versions(&[&rustls::version::TLS13])?
             .with_no_client_auth()
             .with_single_cert(self.chain.clone(), self.key.clone_key())?;
@@ -139,6 +138,13 @@ impl ServerIdentity {
         cfg.transport_config(Arc::new(transport_config()));
         Ok(cfg)
     }
+}
+
+/// The ring crypto provider (the backend that builds without a C toolchain
+/// beyond cc; rustls deprecates it only for lacking post-quantum key exchange).
+#[allow(deprecated)]
+pub fn crypto_provider() -> Arc<rustls::crypto::CryptoProvider> {
+    Arc::new(rustls::crypto::ring::default_provider())
 }
 
 /// Transport limits shared by every connection.

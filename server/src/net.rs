@@ -1,0 +1,233 @@
+//! The transport: one task accepts QUIC connections, one task per connection
+//! reads its stream and datagrams (bounded, rate limited) and forwards the
+//! bytes to the tick loop, one task per connection writes its stream.
+//!
+//! The tick loop owns every session; these tasks only move bytes. A task
+//! that sees a violation (oversized datagram, flooding, timeout) closes its
+//! own connection with a reason code and a log line and reports it; nothing
+//! here can stop the server.
+
+use std::net::SocketAddr;
+use std::sync::atomic::{AtomicU32, AtomicUsize, Ordering};
+use std::sync::Arc;
+use std::time::Instant;
+
+use bytes::Bytes;
+use quinn::{Connection, Endpoint, VarInt};
+use tokio::sync::mpsc;
+use tracing::{debug, info, warn};
+
+use crumple_shared::wire::DisconnectReason;
+
+use crate::limits::{Bucket, Limits};
+
+/// What the transport tells the tick loop.
+#[derive(Debug)]
+pub enum NetEvent {
+    /// A client finished the handshake and opened its stream.
+    Opened {
+        /// Connection id (unique for the server's lifetime).
+        id: u32,
+        /// The connection (for datagrams and closing).
+        conn: Connection,
+        /// Where its stream bytes go.
+        writer: StreamWriter,
+    },
+    /// Bytes from the client's stream, in order.
+    Stream {
+        /// Connection id.
+        id: u32,
+        /// The bytes.
+        bytes: Bytes,
+    },
+    /// One datagram from the client.
+    Datagram {
+        /// Connection id.
+        id: u32,
+        /// The datagram.
+        bytes: Bytes,
+    },
+    /// The connection is gone (closed by either side, or by a violation).
+    Closed {
+        /// Connection id.
+        id: u32,
+        /// Why, for the log.
+        detail: String,
+    },
+}
+
+/// Closes `conn` with `reason` as the application close code.
+pub fn close(conn: &Connection, reason: DisconnectReason) {
+    conn.close(VarInt::from_u32(reason.code()), reason.to_string().as_bytes());
+}
+
+/// The sending half of a client's stream: a queue to its writer task with a
+/// byte bound.
+#[derive(Clone, Debug)]
+pub struct StreamWriter {
+    tx: mpsc::UnboundedSender<Bytes>,
+    backlog: Arc<AtomicUsize>,
+    limit: usize,
+}
+
+/// The client reads its stream too slowly: the backlog exceeded its bound.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("stream backlog over {0} bytes")]
+pub struct Backlogged(pub usize);
+
+impl StreamWriter {
+    /// Queues bytes for the stream.
+    pub fn send(&self, bytes: Vec<u8>) -> Result<(), Backlogged> {
+        let len = bytes.len();
+        let queued = self.backlog.fetch_add(len, Ordering::Relaxed) + len;
+        if queued > self.limit {
+            self.backlog.fetch_sub(len, Ordering::Relaxed);
+            return Err(Backlogged(self.limit));
+        }
+        // A closed writer means the connection is going; its Closed event follows.
+        let _ = self.tx.send(Bytes::from(bytes));
+        Ok(())
+    }
+
+    /// Bytes queued and not yet written.
+    pub fn backlog(&self) -> usize {
+        self.backlog.load(Ordering::Relaxed)
+    }
+}
+
+/// Accepts connections until the endpoint closes; spawns a task for each.
+pub async fn accept_loop(
+    endpoint: Endpoint,
+    events: mpsc::Sender<NetEvent>,
+    limits: Limits,
+    max_clients: u32,
+) {
+    let live = Arc::new(AtomicU32::new(0));
+    let mut next_id: u32 = 1;
+    while let Some(incoming) = endpoint.accept().await {
+        let id = next_id;
+        next_id = next_id.wrapping_add(1).max(1);
+        let remote = incoming.remote_address();
+        if live.load(Ordering::Relaxed) >= max_clients {
+            tokio::spawn(async move {
+                if let Ok(Ok(conn)) = tokio::time::timeout(limits.handshake_timeout, incoming).await
+                {
+                    warn!(conn = id, %remote, "refused: server full");
+                    close(&conn, DisconnectReason::ServerFull);
+                }
+            });
+            continue;
+        }
+        live.fetch_add(1, Ordering::Relaxed);
+        let events = events.clone();
+        let live = live.clone();
+        tokio::spawn(async move {
+            let detail = connection(id, remote, incoming, &events, limits).await;
+            live.fetch_sub(1, Ordering::Relaxed);
+            let _ = events.send(NetEvent::Closed { id, detail }).await;
+        });
+    }
+    debug!("accept loop ended");
+}
+
+/// Runs one connection until it ends; returns why it ended.
+async fn connection(
+    id: u32,
+    remote: SocketAddr,
+    incoming: quinn::Incoming,
+    events: &mpsc::Sender<NetEvent>,
+    limits: Limits,
+) -> String {
+    let conn = match tokio::time::timeout(limits.handshake_timeout, incoming).await {
+        Ok(Ok(c)) => c,
+        Ok(Err(e)) => return format!("handshake failed: {e}"),
+        Err(_) => return "handshake timed out".to_owned(),
+    };
+    debug!(conn = id, %remote, "handshake done");
+    let (send, mut recv) = match tokio::time::timeout(limits.hello_timeout, conn.accept_bi()).await
+    {
+        Ok(Ok(s)) => s,
+        Ok(Err(e)) => return format!("closed before its stream: {e}"),
+        Err(_) => {
+            warn!(conn = id, %remote, "closing: no stream opened in time");
+            close(&conn, DisconnectReason::Timeout);
+            return "no stream".to_owned();
+        }
+    };
+    let (tx, rx) = mpsc::unbounded_channel();
+    let writer = StreamWriter {
+        tx,
+        backlog: Arc::new(AtomicUsize::new(0)),
+        limit: limits.max_stream_backlog,
+    };
+    tokio::spawn(write_stream(send, rx, writer.backlog.clone()));
+    let opened = NetEvent::Opened {
+        id,
+        conn: conn.clone(),
+        writer,
+    };
+    if events.send(opened).await.is_err() {
+        return "server stopping".to_owned();
+    }
+    info!(conn = id, %remote, "connected");
+    let now = Instant::now();
+    let mut stream_bucket = Bucket::new(limits.stream_bytes_per_s, limits.stream_burst, now);
+    let mut dgram_bucket = Bucket::new(limits.datagrams_per_s, limits.datagram_burst, now);
+    let mut stream_open = true;
+    loop {
+        let violation = tokio::select! {
+            chunk = recv.read_chunk(limits.max_chunk, true), if stream_open => match chunk {
+                Ok(Some(chunk)) => {
+                    if !stream_bucket.take(chunk.bytes.len() as f64, Instant::now()) {
+                        Some((DisconnectReason::Flooding, "stream rate"))
+                    } else if events.send(NetEvent::Stream { id, bytes: chunk.bytes }).await.is_err() {
+                        return "server stopping".to_owned();
+                    } else {
+                        None
+                    }
+                }
+                Ok(None) => {
+                    // The client finished its stream; datagrams may still come
+                    // until it closes the connection.
+                    stream_open = false;
+                    None
+                }
+                Err(e) => return format!("stream: {e}"),
+            },
+            dgram = conn.read_datagram() => match dgram {
+                Ok(bytes) => {
+                    if bytes.len() > limits.max_datagram {
+                        Some((DisconnectReason::TooLarge, "datagram size"))
+                    } else if !dgram_bucket.take(1.0, Instant::now()) {
+                        Some((DisconnectReason::Flooding, "datagram rate"))
+                    } else if events.send(NetEvent::Datagram { id, bytes }).await.is_err() {
+                        return "server stopping".to_owned();
+                    } else {
+                        None
+                    }
+                }
+                Err(e) => return format!("{e}"),
+            },
+        };
+        if let Some((reason, what)) = violation {
+            warn!(conn = id, %remote, code = reason.code(), %reason, what, "closing connection");
+            close(&conn, reason);
+            return format!("{reason} ({what})");
+        }
+    }
+}
+
+async fn write_stream(
+    mut send: quinn::SendStream,
+    mut rx: mpsc::UnboundedReceiver<Bytes>,
+    backlog: Arc<AtomicUsize>,
+) {
+    while let Some(bytes) = rx.recv().await {
+        let len = bytes.len();
+        if send.write_chunk(bytes).await.is_err() {
+            return;
+        }
+        backlog.fetch_sub(len, Ordering::Relaxed);
+    }
+    let _ = send.finish();
+}
