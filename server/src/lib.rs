@@ -11,5 +11,9 @@
 pub mod arena;
 pub mod limits;
 pub mod net;
+pub mod server;
+
+pub use config::ServerArgs;
+pub use server::{start, start_with_limits, Reference, RefCar, ServerError, ServerHandle};
 pub mod config;
 pub mod tls;

@@ -61,11 +61,21 @@ pub fn close(conn: &Connection, reason: DisconnectReason) {
     conn.close(VarInt::from_u32(reason.code()), reason.to_string().as_bytes());
 }
 
+/// What the writer task of a stream does next.
+#[derive(Debug)]
+enum WriterCmd {
+    /// Write these bytes.
+    Bytes(Bytes),
+    /// Finish the stream, wait (bounded) until the peer has it all, then
+    /// close the connection with this reason.
+    Close(Connection, DisconnectReason),
+}
+
 /// The sending half of a client's stream: a queue to its writer task with a
 /// byte bound.
 #[derive(Clone, Debug)]
 pub struct StreamWriter {
-    tx: mpsc::UnboundedSender<Bytes>,
+    tx: mpsc::UnboundedSender<WriterCmd>,
     backlog: Arc<AtomicUsize>,
     limit: usize,
 }
@@ -85,8 +95,16 @@ impl StreamWriter {
             return Err(Backlogged(self.limit));
         }
         // A closed writer means the connection is going; its Closed event follows.
-        let _ = self.tx.send(Bytes::from(bytes));
+        let _ = self.tx.send(WriterCmd::Bytes(Bytes::from(bytes)));
         Ok(())
+    }
+
+    /// After what is queued has been delivered (or 500 ms have passed),
+    /// closes `conn` with `reason`.
+    pub fn close_after_flush(&self, conn: &Connection, reason: DisconnectReason) {
+        if self.tx.send(WriterCmd::Close(conn.clone(), reason)).is_err() {
+            close(conn, reason);
+        }
     }
 
     /// Bytes queued and not yet written.
@@ -219,15 +237,28 @@ async fn connection(
 
 async fn write_stream(
     mut send: quinn::SendStream,
-    mut rx: mpsc::UnboundedReceiver<Bytes>,
+    mut rx: mpsc::UnboundedReceiver<WriterCmd>,
     backlog: Arc<AtomicUsize>,
 ) {
-    while let Some(bytes) = rx.recv().await {
-        let len = bytes.len();
-        if send.write_chunk(bytes).await.is_err() {
-            return;
+    while let Some(cmd) = rx.recv().await {
+        match cmd {
+            WriterCmd::Bytes(bytes) => {
+                let len = bytes.len();
+                if send.write_chunk(bytes).await.is_err() {
+                    return;
+                }
+                backlog.fetch_sub(len, Ordering::Relaxed);
+            }
+            WriterCmd::Close(conn, reason) => {
+                let _ = send.finish();
+                let _ = tokio::time::timeout(FLUSH_TIMEOUT, send.stopped()).await;
+                close(&conn, reason);
+                return;
+            }
         }
-        backlog.fetch_sub(len, Ordering::Relaxed);
     }
     let _ = send.finish();
 }
+
+/// Longest wait for a closing stream to be delivered.
+const FLUSH_TIMEOUT: std::time::Duration = std::time::Duration::from_millis(500);
