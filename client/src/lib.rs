@@ -2,11 +2,19 @@
 //! server certificate, sends its driver's input, mirrors the server's damage
 //! state through the sans-IO client session, and rebuilds every car's
 //! high-detail mesh incrementally with `crumple-shared`'s skinning. The
-//! `crumple-client` binary runs headless bots, mints tokens and pings a
-//! server (the container's health check).
+//! `crumple-client` binary runs headless bots (many on one runtime, optionally
+//! behind a seeded lossy relay), mints tokens and pings a server (the
+//! container's health check).
 //!
 //! What it does not do: no simulation (the server is authoritative), no
-//! rendering, no prediction.
+//! rendering, no prediction or interpolation.
 
+pub mod bot;
 pub mod impair;
+pub mod mirror;
+pub mod swarm;
 pub mod tls;
+
+pub use bot::{client_endpoint, connect, BotReport, ClientError};
+pub use swarm::{run_swarm, SwarmConfig, SwarmReport};
+pub use tls::Pin;

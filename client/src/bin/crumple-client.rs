@@ -1,1 +1,194 @@
-fn main() {}
+//! `crumple-client`: headless bots, token minting, and a ping (health check).
+
+use std::net::SocketAddr;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::{Duration, SystemTime, UNIX_EPOCH};
+
+use clap::{Args, Parser, Subcommand};
+use tracing_subscriber::EnvFilter;
+
+use crumple_client::impair::ImpairConfig;
+use crumple_client::{run_swarm, Pin, SwarmConfig};
+
+#[derive(Debug, Parser)]
+#[command(name = "crumple-client", version, about = "crumple thin client: bots, tokens, ping")]
+struct Cli {
+    /// Log filter for stderr.
+    #[arg(long, env = "CRUMPLE_LOG", default_value = "warn", global = true)]
+    log: String,
+    #[command(subcommand)]
+    cmd: Cmd,
+}
+
+#[derive(Debug, Subcommand)]
+enum Cmd {
+    /// Run K headless bots against a server and write a JSON report.
+    Bot(BotArgs),
+    /// Mint a token for a server started with --token-secret.
+    Token {
+        /// The server's secret.
+        #[arg(long, env = "CRUMPLE_TOKEN_SECRET", hide_env_values = true)]
+        secret: String,
+        /// Validity from now, s.
+        #[arg(long, default_value_t = 3600)]
+        ttl_s: u64,
+        /// Who the token is for.
+        #[arg(long, default_value = "bot")]
+        subject: String,
+    },
+    /// Complete a handshake with a server and exit 0 (the container health check).
+    Ping {
+        #[command(flatten)]
+        target: Target,
+    },
+}
+
+#[derive(Debug, Args)]
+struct Target {
+    /// Server address.
+    #[arg(long, env = "CRUMPLE_SERVER")]
+    server: SocketAddr,
+    /// Hex SHA-256 of the server certificate.
+    #[arg(long, env = "CRUMPLE_CERT_SHA256", conflicts_with_all = ["cert_sha256_file", "insecure"])]
+    cert_sha256: Option<String>,
+    /// A file holding the fingerprint (the server's `cert.sha256`).
+    #[arg(long, env = "CRUMPLE_CERT_SHA256_FILE", conflicts_with = "insecure")]
+    cert_sha256_file: Option<PathBuf>,
+    /// Accept any server certificate (testing only).
+    #[arg(long)]
+    insecure: bool,
+}
+
+impl Target {
+    fn pin(&self) -> Result<Pin, String> {
+        if self.insecure {
+            return Ok(Pin::Insecure);
+        }
+        let hex = match (&self.cert_sha256, &self.cert_sha256_file) {
+            (Some(h), _) => h.clone(),
+            (None, Some(f)) => std::fs::read_to_string(f).map_err(|e| format!("{}: {e}", f.display()))?,
+            (None, None) => {
+                return Err("one of --cert-sha256, --cert-sha256-file or --insecure is required".into())
+            }
+        };
+        Pin::from_hex(&hex).map_err(|e| e.to_string())
+    }
+}
+
+#[derive(Debug, Args)]
+struct BotArgs {
+    #[command(flatten)]
+    target: Target,
+    /// Bots connected from the start.
+    #[arg(long, default_value_t = 4)]
+    bots: u32,
+    /// Length of the run, s.
+    #[arg(long, default_value_t = 10.0)]
+    seconds: f64,
+    /// One more bot connects this many seconds in.
+    #[arg(long)]
+    late_join_after: Option<f64>,
+    /// Seeded lossy relay, e.g. loss=0.1,reorder=0.05,duplicate=0.02,seed=7 (loopback servers only).
+    #[arg(long)]
+    impair: Option<ImpairConfig>,
+    /// Token presented by every bot.
+    #[arg(long, env = "CRUMPLE_TOKEN", default_value = "", hide_env_values = true)]
+    token: String,
+    /// Seed of the bots' driving.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Bots stop driving this long before the end, s.
+    #[arg(long, default_value_t = 2.0)]
+    settle_s: f64,
+    /// Keep vertex normals in the bots' meshes.
+    #[arg(long)]
+    normals: bool,
+    /// Where to write the JSON report (stdout when absent).
+    #[arg(long)]
+    report: Option<PathBuf>,
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let filter = EnvFilter::try_new(&cli.log).unwrap_or_else(|_| EnvFilter::new("warn"));
+    tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .init();
+    let rt = match tokio::runtime::Builder::new_multi_thread().enable_all().build() {
+        Ok(rt) => rt,
+        Err(e) => {
+            eprintln!("runtime: {e}");
+            return ExitCode::FAILURE;
+        }
+    };
+    match rt.block_on(run(cli.cmd)) {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("crumple-client: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+async fn run(cmd: Cmd) -> Result<ExitCode, String> {
+    match cmd {
+        Cmd::Token {
+            secret,
+            ttl_s,
+            subject,
+        } => {
+            let now = SystemTime::now()
+                .duration_since(UNIX_EPOCH)
+                .map_err(|e| e.to_string())?
+                .as_secs();
+            let t = crumple_shared::auth::mint(secret.as_bytes(), &subject, now.saturating_add(ttl_s))
+                .map_err(|e| e.to_string())?;
+            println!("{t}");
+            Ok(ExitCode::SUCCESS)
+        }
+        Cmd::Ping { target } => {
+            let pin = target.pin()?;
+            let ep = crumple_client::client_endpoint(target.server).map_err(|e| e.to_string())?;
+            let conn = crumple_client::connect(&ep, target.server, pin)
+                .await
+                .map_err(|e| e.to_string())?;
+            conn.close(0u32.into(), b"ping");
+            let _ = tokio::time::timeout(Duration::from_secs(1), ep.wait_idle()).await;
+            println!("ok");
+            Ok(ExitCode::SUCCESS)
+        }
+        Cmd::Bot(a) => {
+            let cfg = SwarmConfig {
+                server: a.target.server,
+                pin: a.target.pin()?,
+                token: a.token,
+                bots: a.bots,
+                seconds: a.seconds,
+                late_join_after: a.late_join_after,
+                impair: a.impair,
+                seed: a.seed,
+                settle_s: a.settle_s,
+                normals: a.normals,
+            };
+            let report = run_swarm(cfg).await.map_err(|e| e.to_string())?;
+            let json = serde_json::to_string_pretty(&report).map_err(|e| e.to_string())?;
+            match &a.report {
+                Some(p) => std::fs::write(p, json).map_err(|e| format!("{}: {e}", p.display()))?,
+                None => println!("{json}"),
+            }
+            eprintln!(
+                "all_converged={} damage_bits/car/s={:.1} transform_bits/car/s={:.1}",
+                report.all_converged,
+                report.downstream_bits_per_car_second.damage,
+                report.downstream_bits_per_car_second.transforms
+            );
+            Ok(if report.all_converged {
+                ExitCode::SUCCESS
+            } else {
+                ExitCode::from(2)
+            })
+        }
+    }
+}

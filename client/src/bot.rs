@@ -1,0 +1,382 @@
+//! Connecting, and the headless bot: one QUIC connection driving one
+//! [`ClientSession`], a seeded driving policy, and a [`MeshMirror`].
+
+use std::collections::BTreeMap;
+use std::net::SocketAddr;
+use std::time::{Duration, Instant};
+
+use quinn::{Connection, Endpoint, VarInt};
+use serde::Serialize;
+use tokio::sync::{mpsc, watch};
+use tracing::{debug, warn};
+
+use crumple_shared::session::{Channel, ClientEvent, ClientSession};
+use crumple_shared::wire::DisconnectReason;
+use crumple_shared::world::CarInput;
+
+use crate::mirror::{MeshMirror, MirrorError};
+use crate::tls::{client_config, Pin, PinError};
+
+/// Why a client could not connect or lost its connection.
+#[derive(Debug, thiserror::Error)]
+pub enum ClientError {
+    /// The TLS configuration could not be built.
+    #[error(transparent)]
+    Pin(#[from] PinError),
+    /// The local UDP socket could not be opened.
+    #[error("endpoint: {0}")]
+    Endpoint(std::io::Error),
+    /// The connection could not be started.
+    #[error("connect: {0}")]
+    Connect(#[from] quinn::ConnectError),
+    /// The handshake failed (wrong pin, no server, refused).
+    #[error("connection: {0}")]
+    Connection(#[from] quinn::ConnectionError),
+    /// Timed out.
+    #[error("timed out: {0}")]
+    Timeout(&'static str),
+    /// Writing the stream failed.
+    #[error("stream write: {0}")]
+    Write(#[from] quinn::WriteError),
+}
+
+/// A client endpoint on an ephemeral port of the right address family.
+pub fn client_endpoint(server: SocketAddr) -> Result<Endpoint, ClientError> {
+    let bind: SocketAddr = if server.is_ipv6() {
+        (std::net::Ipv6Addr::UNSPECIFIED, 0).into()
+    } else {
+        (std::net::Ipv4Addr::UNSPECIFIED, 0).into()
+    };
+    Endpoint::client(bind).map_err(ClientError::Endpoint)
+}
+
+/// Connects to `server` pinning its certificate; 5 s handshake bound.
+pub async fn connect(
+    endpoint: &Endpoint,
+    server: SocketAddr,
+    pin: Pin,
+) -> Result<Connection, ClientError> {
+    let connecting = endpoint.connect_with(client_config(pin)?, server, "localhost")?;
+    match tokio::time::timeout(Duration::from_secs(5), connecting).await {
+        Ok(r) => Ok(r?),
+        Err(_) => Err(ClientError::Timeout("handshake")),
+    }
+}
+
+/// How one bot runs.
+#[derive(Clone, Debug)]
+pub struct BotConfig {
+    /// Its name in the report.
+    pub name: String,
+    /// Server (or relay) address.
+    pub server: SocketAddr,
+    /// Certificate pin.
+    pub pin: Pin,
+    /// Token for the hello (empty: none).
+    pub token: String,
+    /// Seed of the driving policy.
+    pub seed: u64,
+    /// Drive for this long, then hold still (the session keeps running).
+    pub drive_for: Duration,
+    /// Keep vertex normals in the meshes (slower).
+    pub normals: bool,
+}
+
+/// What one bot saw (the per-bot part of the report).
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct BotReport {
+    /// The bot's name.
+    pub name: String,
+    /// Client id the server gave.
+    pub client: Option<u32>,
+    /// The car it drove.
+    pub car: Option<u32>,
+    /// Seconds after the run started that it connected.
+    pub joined_after_s: f64,
+    /// Seconds it was connected.
+    pub connected_s: f64,
+    /// UDP bytes received.
+    pub bytes_down: u64,
+    /// UDP bytes sent.
+    pub bytes_up: u64,
+    /// QUIC datagrams received.
+    pub datagrams_down: u64,
+    /// QUIC datagrams sent.
+    pub datagrams_up: u64,
+    /// Damage datagram bytes received.
+    pub damage_bytes: u64,
+    /// Transform datagram bytes received.
+    pub transform_bytes: u64,
+    /// Keyframe bytes received.
+    pub keyframe_bytes: u64,
+    /// Distinct server ticks seen in damage or transforms.
+    pub ticks_seen: u64,
+    /// Cars mirrored.
+    pub cars_seen: u64,
+    /// Digest checks passed (state equals the server's announced digest).
+    pub digest_checks_passed: u64,
+    /// Digest checks failed.
+    pub digest_checks_failed: u64,
+    /// Per car: tick held and hex state digest at the end.
+    pub final_state: BTreeMap<u32, (u64, String)>,
+    /// Per car: hex mesh digest at the end.
+    pub final_mesh: BTreeMap<u32, String>,
+    /// Vertices recomputed incrementally.
+    pub vertices_updated: u64,
+    /// Why the connection ended, if the server closed it.
+    pub closed: Option<String>,
+    /// A local error, if one ended the bot.
+    pub error: Option<String>,
+}
+
+/// What the runner tells its bots.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum BotCtl {
+    /// Keep going.
+    Run,
+    /// Take the final snapshot and leave.
+    Finish,
+}
+
+/// A small seeded generator (SplitMix64) for the policy.
+#[derive(Clone, Debug)]
+struct Rng(u64);
+
+impl Rng {
+    fn unit(&mut self) -> f32 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        ((z ^ (z >> 31)) >> 40) as f32 / (1u64 << 24) as f32
+    }
+}
+
+/// The bot's driving policy: full throttle with a steer that changes every
+/// second or so, and a reverse now and then.
+#[derive(Clone, Debug)]
+struct Policy {
+    rng: Rng,
+    steer: f32,
+    ticks_left: u32,
+    reversing: bool,
+}
+
+impl Policy {
+    fn new(seed: u64) -> Self {
+        Self {
+            rng: Rng(seed),
+            steer: 0.0,
+            ticks_left: 0,
+            reversing: false,
+        }
+    }
+
+    fn next(&mut self) -> CarInput {
+        if self.ticks_left == 0 {
+            self.reversing = self.rng.unit() < 0.2;
+            self.steer = self.rng.unit() * 2.0 - 1.0;
+            self.ticks_left = 30 + (self.rng.unit() * 90.0) as u32;
+        }
+        self.ticks_left -= 1;
+        CarInput {
+            throttle: if self.reversing { -0.6 } else { 0.9 },
+            brake: 0.0,
+            steer: self.steer,
+        }
+    }
+}
+
+/// Runs one bot until `ctl` says finish or the server closes it.
+pub async fn run_bot(cfg: BotConfig, started: Instant, mut ctl: watch::Receiver<BotCtl>) -> BotReport {
+    let mut report = BotReport {
+        name: cfg.name.clone(),
+        joined_after_s: started.elapsed().as_secs_f64(),
+        ..BotReport::default()
+    };
+    let endpoint = match client_endpoint(cfg.server) {
+        Ok(e) => e,
+        Err(e) => {
+            report.error = Some(e.to_string());
+            return report;
+        }
+    };
+    let conn = match connect(&endpoint, cfg.server, cfg.pin).await {
+        Ok(c) => c,
+        Err(e) => {
+            report.error = Some(e.to_string());
+            return report;
+        }
+    };
+    let t_conn = Instant::now();
+    let mut session = ClientSession::new(cfg.token.clone());
+    let mut mirror = MeshMirror::new(cfg.normals);
+    if let Err(e) = drive(&cfg, &conn, &mut session, &mut mirror, &mut report, &mut ctl).await {
+        report.error = Some(e);
+    }
+    report.connected_s = t_conn.elapsed().as_secs_f64();
+    let st = conn.stats();
+    report.bytes_down = st.udp_rx.bytes;
+    report.bytes_up = st.udp_tx.bytes;
+    report.datagrams_down = st.frame_rx.datagram;
+    report.datagrams_up = st.frame_tx.datagram;
+    let ss = session.stats();
+    report.damage_bytes = ss.damage_bytes;
+    report.transform_bytes = ss.transform_bytes;
+    report.keyframe_bytes = ss.keyframe_bytes;
+    report.car = session.car();
+    report.cars_seen = session.cars().len() as u64;
+    for (&id, c) in session.cars() {
+        report.digest_checks_passed += c.checks_passed;
+        report.digest_checks_failed += c.checks_failed;
+        if let Some(t) = c.tick {
+            report.final_state.insert(id, (t, c.digest.to_string()));
+        }
+        if let Some(d) = mirror.digest(id) {
+            report.final_mesh.insert(id, d.to_string());
+        }
+    }
+    report.vertices_updated = mirror.vertices_updated;
+    if report.closed.is_none() {
+        conn.close(VarInt::from_u32(DisconnectReason::ClientLeft.code()), b"bye");
+    }
+    endpoint.wait_idle().await;
+    report
+}
+
+async fn drive(
+    cfg: &BotConfig,
+    conn: &Connection,
+    session: &mut ClientSession,
+    mirror: &mut MeshMirror,
+    report: &mut BotReport,
+    ctl: &mut watch::Receiver<BotCtl>,
+) -> Result<(), String> {
+    let (mut send, mut recv) = conn.open_bi().await.map_err(|e| e.to_string())?;
+    flush(session, conn, &mut send).await?;
+    let (tx, mut stream_rx) = mpsc::channel::<bytes::Bytes>(64);
+    tokio::spawn(async move {
+        while let Ok(Some(chunk)) = recv.read_chunk(64 * 1024, true).await {
+            if tx.send(chunk.bytes).await.is_err() {
+                break;
+            }
+        }
+    });
+    let hz = 60u32;
+    let mut inputs = tokio::time::interval(Duration::from_secs_f64(1.0 / f64::from(hz)));
+    inputs.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+    let mut policy = Policy::new(cfg.seed);
+    let drive_until = Instant::now() + cfg.drive_for;
+    let mut last_tick = 0u64;
+    loop {
+        tokio::select! {
+            chunk = stream_rx.recv() => match chunk {
+                Some(bytes) => {
+                    if let Err(e) = session.handle_stream(&bytes) {
+                        return Err(format!("server stream: {e}"));
+                    }
+                }
+                None => {
+                    if session.close_reason().is_none() {
+                        report.closed = conn.close_reason().map(|r| r.to_string());
+                    }
+                    break;
+                }
+            },
+            dgram = conn.read_datagram() => match dgram {
+                Ok(bytes) => {
+                    if let Err(e) = session.handle_datagram(&bytes) {
+                        return Err(format!("server datagram: {e}"));
+                    }
+                }
+                Err(e) => {
+                    report.closed = Some(e.to_string());
+                    break;
+                }
+            },
+            _ = inputs.tick() => {
+                if session.car().is_some() {
+                    let input = if Instant::now() < drive_until {
+                        policy.next()
+                    } else {
+                        CarInput { throttle: 0.0, brake: 1.0, steer: 0.0 }
+                    };
+                    session.set_input(input);
+                }
+            },
+            _ = ctl.changed() => {
+                if *ctl.borrow() == BotCtl::Finish {
+                    session.leave();
+                    let _ = flush(session, conn, &mut send).await;
+                    let _ = send.finish();
+                    break;
+                }
+            },
+        }
+        while let Some(ev) = session.poll_event() {
+            match ev {
+                ClientEvent::Welcome { client, car } => {
+                    report.client = Some(client);
+                    debug!(bot = %cfg.name, client, ?car, "welcomed");
+                }
+                ClientEvent::Spawned { car } => {
+                    let info = session
+                        .cars()
+                        .get(&car)
+                        .and_then(|c| session.models().get(&c.model));
+                    if let Some(info) = info {
+                        mirror.add_car(car, info).map_err(|e: MirrorError| e.to_string())?;
+                    }
+                }
+                ClientEvent::Damage { car, tick, verified } => {
+                    if tick > last_tick {
+                        last_tick = tick;
+                        report.ticks_seen += 1;
+                    }
+                    if !verified {
+                        warn!(bot = %cfg.name, car, tick, "digest check failed");
+                    }
+                    if let Some(c) = session.cars().get(&car) {
+                        mirror.update(car, &c.points).map_err(|e| e.to_string())?;
+                    }
+                }
+                ClientEvent::Closed { reason } => {
+                    report.closed = Some(format!("{reason} (code {})", reason.code()));
+                }
+            }
+        }
+        let newest = session
+            .cars()
+            .values()
+            .filter_map(|c| c.transform.map(|(t, _)| t))
+            .max()
+            .unwrap_or(0);
+        if newest > last_tick {
+            last_tick = newest;
+            report.ticks_seen += 1;
+        }
+        if report.closed.is_some() {
+            break;
+        }
+        flush(session, conn, &mut send).await?;
+    }
+    Ok(())
+}
+
+/// Sends what the session has queued.
+async fn flush(
+    session: &mut ClientSession,
+    conn: &Connection,
+    send: &mut quinn::SendStream,
+) -> Result<(), String> {
+    let max = conn.max_datagram_size().unwrap_or(0);
+    while let Some(t) = session.poll_transmit(max) {
+        match t.channel {
+            Channel::Datagram => {
+                let _ = conn.send_datagram(bytes::Bytes::from(t.bytes));
+            }
+            Channel::Stream => send.write_all(&t.bytes).await.map_err(|e| e.to_string())?,
+        }
+    }
+    Ok(())
+}

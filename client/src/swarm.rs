@@ -1,0 +1,180 @@
+//! Many bots on one runtime (the load and convergence harness behind
+//! `crumple-client bot`), optionally behind the seeded lossy relay, and
+//! their joint report.
+
+use std::collections::BTreeMap;
+use std::net::SocketAddr;
+use std::time::{Duration, Instant};
+
+use serde::Serialize;
+use tokio::sync::watch;
+
+use crate::bot::{run_bot, BotConfig, BotCtl, BotReport};
+use crate::impair::{ImpairConfig, ImpairError, Relay, RelayStats};
+use crate::tls::Pin;
+
+/// What a swarm does.
+#[derive(Clone, Debug)]
+pub struct SwarmConfig {
+    /// The server.
+    pub server: SocketAddr,
+    /// Its certificate pin.
+    pub pin: Pin,
+    /// Token for every bot (empty: none).
+    pub token: String,
+    /// Bots that connect at the start.
+    pub bots: u32,
+    /// Length of the run, s.
+    pub seconds: f64,
+    /// One more bot connects this many seconds in.
+    pub late_join_after: Option<f64>,
+    /// Put the lossy relay between the bots and the server.
+    pub impair: Option<ImpairConfig>,
+    /// Seed of the bots' policies.
+    pub seed: u64,
+    /// The bots stop driving this long before the end, s.
+    pub settle_s: f64,
+    /// Keep vertex normals in the meshes.
+    pub normals: bool,
+}
+
+/// Downstream bits per car per second per receiver, by kind.
+#[derive(Clone, Copy, Debug, Default, Serialize)]
+pub struct BitsPerCarSecond {
+    /// Damage deltas (datagrams).
+    pub damage: f64,
+    /// Transforms (datagrams).
+    pub transforms: f64,
+    /// Keyframes (stream; once per late joiner).
+    pub keyframes: f64,
+    /// All UDP bytes received (QUIC overhead included).
+    pub total_udp: f64,
+}
+
+/// The swarm's report (written as JSON by `crumple-client bot --report`).
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct SwarmReport {
+    /// Per bot.
+    pub bots: Vec<BotReport>,
+    /// Every bot ended without error or failed check and holds, for every
+    /// car, the same state (tick and digest) and mesh digest as all others.
+    pub all_converged: bool,
+    /// Cars seen (the most any bot saw).
+    pub cars: u64,
+    /// Length of the run, s.
+    pub seconds: f64,
+    /// Mean over bots.
+    pub downstream_bits_per_car_second: BitsPerCarSecond,
+    /// The relay's counts, when impaired.
+    pub relay: Option<RelayStats>,
+    /// Why not converged (empty when converged).
+    pub problems: Vec<String>,
+}
+
+/// Runs the swarm to its end.
+pub async fn run_swarm(cfg: SwarmConfig) -> Result<SwarmReport, ImpairError> {
+    let relay = match cfg.impair {
+        Some(i) => Some(Relay::start(cfg.server, i).await?),
+        None => None,
+    };
+    let target = relay.as_ref().map_or(cfg.server, Relay::local_addr);
+    let started = Instant::now();
+    let (ctl_tx, ctl) = watch::channel(BotCtl::Run);
+    let drive_for = Duration::from_secs_f64((cfg.seconds - cfg.settle_s).max(0.0));
+    let bot = |i: u32, name: String, drive_for: Duration| BotConfig {
+        name,
+        server: target,
+        pin: cfg.pin,
+        token: cfg.token.clone(),
+        seed: cfg.seed.wrapping_mul(1000).wrapping_add(u64::from(i)),
+        drive_for,
+        normals: cfg.normals,
+    };
+    let mut tasks = Vec::new();
+    for i in 0..cfg.bots {
+        let c = bot(i, format!("bot-{i}"), drive_for);
+        tasks.push(tokio::spawn(run_bot(c, started, ctl.clone())));
+    }
+    if let Some(t) = cfg.late_join_after.filter(|t| *t < cfg.seconds) {
+        tokio::time::sleep(Duration::from_secs_f64(t)).await;
+        let late_drive = drive_for.saturating_sub(Duration::from_secs_f64(t));
+        let c = bot(cfg.bots, "late-joiner".to_owned(), late_drive);
+        tasks.push(tokio::spawn(run_bot(c, started, ctl.clone())));
+    }
+    let left = cfg.seconds - started.elapsed().as_secs_f64();
+    if left > 0.0 {
+        tokio::time::sleep(Duration::from_secs_f64(left)).await;
+    }
+    let _ = ctl_tx.send(BotCtl::Finish);
+    let mut bots = Vec::new();
+    for t in tasks {
+        if let Ok(r) = t.await {
+            bots.push(r);
+        }
+    }
+    let mut report = summarise(bots, cfg.seconds);
+    report.relay = relay.as_ref().map(Relay::stats);
+    Ok(report)
+}
+
+/// Convergence and bandwidth figures of finished bots.
+pub fn summarise(bots: Vec<BotReport>, seconds: f64) -> SwarmReport {
+    let mut problems = Vec::new();
+    let cars = bots.iter().map(|b| b.cars_seen).max().unwrap_or(0);
+    let mut states: BTreeMap<u32, BTreeMap<(u64, String, String), Vec<String>>> = BTreeMap::new();
+    for b in &bots {
+        if let Some(e) = &b.error {
+            problems.push(format!("{}: error {e}", b.name));
+        }
+        if b.digest_checks_failed > 0 {
+            problems.push(format!("{}: {} failed digest checks", b.name, b.digest_checks_failed));
+        }
+        if b.cars_seen != cars {
+            problems.push(format!("{}: saw {} of {cars} cars", b.name, b.cars_seen));
+        }
+        for (car, (tick, digest)) in &b.final_state {
+            let mesh = b.final_mesh.get(car).cloned().unwrap_or_default();
+            states
+                .entry(*car)
+                .or_default()
+                .entry((*tick, digest.clone(), mesh))
+                .or_default()
+                .push(b.name.clone());
+        }
+    }
+    for (car, variants) in &states {
+        if variants.len() > 1 {
+            problems.push(format!("car {car}: bots disagree: {variants:?}"));
+        }
+    }
+    if bots.is_empty() {
+        problems.push("no bot finished".to_owned());
+    }
+    let mut bits = BitsPerCarSecond::default();
+    let mut n = 0.0;
+    for b in &bots {
+        let denom = b.cars_seen as f64 * b.connected_s;
+        if denom > 0.0 {
+            bits.damage += b.damage_bytes as f64 * 8.0 / denom;
+            bits.transforms += b.transform_bytes as f64 * 8.0 / denom;
+            bits.keyframes += b.keyframe_bytes as f64 * 8.0 / denom;
+            bits.total_udp += b.bytes_down as f64 * 8.0 / denom;
+            n += 1.0;
+        }
+    }
+    if n > 0.0 {
+        bits.damage /= n;
+        bits.transforms /= n;
+        bits.keyframes /= n;
+        bits.total_udp /= n;
+    }
+    SwarmReport {
+        all_converged: problems.is_empty(),
+        bots,
+        cars,
+        seconds,
+        downstream_bits_per_car_second: bits,
+        relay: None,
+        problems,
+    }
+}
