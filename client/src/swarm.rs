@@ -57,7 +57,7 @@ pub struct SwarmReport {
     /// Per bot.
     pub bots: Vec<BotReport>,
     /// Every bot ended without error or failed check and holds, for every
-    /// car, the same state (tick and digest) and mesh digest as all others.
+    /// car, the same state digest and mesh digest as all others.
     pub all_converged: bool,
     /// Cars seen (the most any bot saw).
     pub cars: u64,
@@ -121,7 +121,10 @@ pub async fn run_swarm(cfg: SwarmConfig) -> Result<SwarmReport, ImpairError> {
 pub fn summarise(bots: Vec<BotReport>, seconds: f64) -> SwarmReport {
     let mut problems = Vec::new();
     let cars = bots.iter().map(|b| b.cars_seen).max().unwrap_or(0);
-    let mut states: BTreeMap<u32, BTreeMap<(u64, String, String), Vec<String>>> = BTreeMap::new();
+    // Keyed by (state digest, mesh digest): a late joiner holds a car that
+    // has not changed since at its keyframe's tick, the others at the tick
+    // of the last change, with the same state.
+    let mut states: BTreeMap<u32, BTreeMap<(String, String), Vec<String>>> = BTreeMap::new();
     for b in &bots {
         if let Some(e) = &b.error {
             problems.push(format!("{}: error {e}", b.name));
@@ -132,12 +135,12 @@ pub fn summarise(bots: Vec<BotReport>, seconds: f64) -> SwarmReport {
         if b.cars_seen != cars {
             problems.push(format!("{}: saw {} of {cars} cars", b.name, b.cars_seen));
         }
-        for (car, (tick, digest)) in &b.final_state {
+        for (car, (_tick, digest)) in &b.final_state {
             let mesh = b.final_mesh.get(car).cloned().unwrap_or_default();
             states
                 .entry(*car)
                 .or_default()
-                .entry((*tick, digest.clone(), mesh))
+                .entry((digest.clone(), mesh))
                 .or_default()
                 .push(b.name.clone());
         }

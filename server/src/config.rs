@@ -45,6 +45,10 @@ pub struct ServerArgs {
     /// Stop after this many ticks (0: run until SIGINT/SIGTERM).
     #[arg(long, env = "CRUMPLE_MAX_TICKS", default_value_t = 0)]
     pub max_ticks: u64,
+    /// The built-in AI drives for this long, then brakes (0: forever); for
+    /// tests and measurements at rest.
+    #[arg(long, env = "CRUMPLE_AI_SECONDS", default_value_t = 0.0)]
+    pub ai_seconds: f64,
     /// Seconds between metrics log lines.
     #[arg(long, env = "CRUMPLE_METRICS_EVERY_S", default_value_t = 10)]
     pub metrics_every_s: u32,

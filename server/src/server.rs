@@ -256,7 +256,9 @@ impl ServerState {
                 _ = interval.tick() => {}
                 _ = stop.changed() => break,
             }
-            self.tick(args.tick_hz);
+            let ai_on = args.ai_seconds <= 0.0
+                || (self.arena.world.tick() as f64) < args.ai_seconds * f64::from(args.tick_hz);
+            self.tick(args.tick_hz, ai_on);
             if self.metrics.ticks >= metrics_every {
                 self.log_metrics();
             }
@@ -285,7 +287,7 @@ impl ServerState {
     ///    quinn, newest wins; stream bytes through the bounded writer);
     /// 7. close: sessions that closed are flushed and their connections
     ///    closed with the reason code; the reference state is published.
-    fn tick(&mut self, tick_hz: u32) {
+    fn tick(&mut self, tick_hz: u32, ai_on: bool) {
         let t0 = Instant::now();
         let mut mark = t0;
         let mut lap = |m: &mut TickMetrics, i: usize| {
@@ -306,6 +308,8 @@ impl ServerState {
         for (i, &car) in self.arena.cars.iter().enumerate() {
             if let Some(&(_, input)) = self.driven.get(&car) {
                 inputs.push((car, input));
+            } else if !ai_on {
+                inputs.push((car, CarInput { throttle: 0.0, brake: 1.0, steer: 0.0 }));
             } else if let (Ok(snap), Some(d)) =
                 (self.arena.world.snapshot(car), self.drivers.get_mut(i))
             {
