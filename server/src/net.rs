@@ -51,6 +51,8 @@ pub enum NetEvent {
     Closed {
         /// Connection id.
         id: u32,
+        /// The reason this side closed it with, if a transport limit did.
+        reason: Option<DisconnectReason>,
         /// Why, for the log.
         detail: String,
     },
@@ -140,36 +142,50 @@ pub async fn accept_loop(
         let events = events.clone();
         let live = live.clone();
         tokio::spawn(async move {
-            let detail = connection(id, remote, incoming, &events, limits).await;
+            let (reason, detail) = connection(id, remote, incoming, &events, limits).await;
             live.fetch_sub(1, Ordering::Relaxed);
-            let _ = events.send(NetEvent::Closed { id, detail }).await;
+            let _ = events.send(NetEvent::Closed { id, reason, detail }).await;
         });
     }
     debug!("accept loop ended");
 }
 
-/// Runs one connection until it ends; returns why it ended.
+/// Runs one connection until it ends; returns the reason it was closed with
+/// here (if a limit closed it) and why it ended.
 async fn connection(
     id: u32,
     remote: SocketAddr,
     incoming: quinn::Incoming,
     events: &mpsc::Sender<NetEvent>,
     limits: Limits,
-) -> String {
+) -> (Option<DisconnectReason>, String) {
+    match run_connection(id, remote, incoming, events, limits).await {
+        Ok(detail) => (None, detail),
+        Err((reason, detail)) => (Some(reason), detail),
+    }
+}
+
+async fn run_connection(
+    id: u32,
+    remote: SocketAddr,
+    incoming: quinn::Incoming,
+    events: &mpsc::Sender<NetEvent>,
+    limits: Limits,
+) -> Result<String, (DisconnectReason, String)> {
     let conn = match tokio::time::timeout(limits.handshake_timeout, incoming).await {
         Ok(Ok(c)) => c,
-        Ok(Err(e)) => return format!("handshake failed: {e}"),
-        Err(_) => return "handshake timed out".to_owned(),
+        Ok(Err(e)) => return Ok(format!("handshake failed: {e}")),
+        Err(_) => return Ok("handshake timed out".to_owned()),
     };
     debug!(conn = id, %remote, "handshake done");
     let (send, mut recv) = match tokio::time::timeout(limits.hello_timeout, conn.accept_bi()).await
     {
         Ok(Ok(s)) => s,
-        Ok(Err(e)) => return format!("closed before its stream: {e}"),
+        Ok(Err(e)) => return Ok(format!("closed before its stream: {e}")),
         Err(_) => {
             warn!(conn = id, %remote, "closing: no stream opened in time");
             close(&conn, DisconnectReason::Timeout);
-            return "no stream".to_owned();
+            return Err((DisconnectReason::Timeout, "no stream".to_owned()));
         }
     };
     let (tx, rx) = mpsc::unbounded_channel();
@@ -185,7 +201,7 @@ async fn connection(
         writer,
     };
     if events.send(opened).await.is_err() {
-        return "server stopping".to_owned();
+        return Ok("server stopping".to_owned());
     }
     info!(conn = id, %remote, "connected");
     let now = Instant::now();
@@ -199,7 +215,7 @@ async fn connection(
                     if !stream_bucket.take(chunk.bytes.len() as f64, Instant::now()) {
                         Some((DisconnectReason::Flooding, "stream rate"))
                     } else if events.send(NetEvent::Stream { id, bytes: chunk.bytes }).await.is_err() {
-                        return "server stopping".to_owned();
+                        return Ok("server stopping".to_owned());
                     } else {
                         None
                     }
@@ -210,7 +226,7 @@ async fn connection(
                     stream_open = false;
                     None
                 }
-                Err(e) => return format!("stream: {e}"),
+                Err(e) => return Ok(format!("stream: {e}")),
             },
             dgram = conn.read_datagram() => match dgram {
                 Ok(bytes) => {
@@ -219,18 +235,18 @@ async fn connection(
                     } else if !dgram_bucket.take(1.0, Instant::now()) {
                         Some((DisconnectReason::Flooding, "datagram rate"))
                     } else if events.send(NetEvent::Datagram { id, bytes }).await.is_err() {
-                        return "server stopping".to_owned();
+                        return Ok("server stopping".to_owned());
                     } else {
                         None
                     }
                 }
-                Err(e) => return format!("{e}"),
+                Err(e) => return Ok(format!("{e}")),
             },
         };
         if let Some((reason, what)) = violation {
             warn!(conn = id, %remote, code = reason.code(), %reason, what, "closing connection");
             close(&conn, reason);
-            return format!("{reason} ({what})");
+            return Err((reason, format!("{reason} ({what})")));
         }
     }
 }

@@ -357,7 +357,10 @@ impl ServerState {
             }
             NetEvent::Stream { id, bytes } => self.feed(id, &bytes, Channel::Stream),
             NetEvent::Datagram { id, bytes } => self.feed(id, &bytes, Channel::Datagram),
-            NetEvent::Closed { id, detail } => {
+            NetEvent::Closed { id, reason, detail } => {
+                if let Some(r) = reason {
+                    self.record_close(id, r);
+                }
                 if let Some(c) = self.clients.remove(&id) {
                     info!(conn = id, car = ?c.session.car(), %detail, "disconnected");
                     self.release(id);
@@ -450,13 +453,20 @@ impl ServerState {
                 transmit(&mut c);
                 if let Some(reason) = c.session.close_reason() {
                     if reason != DisconnectReason::ClientLeft {
-                        self.closes.push((id, reason));
+                        self.record_close(id, reason);
                     }
                     debug!(conn = id, code = reason.code(), %reason, "closing");
                     c.writer.close_after_flush(&c.conn, reason);
                 }
                 self.release(id);
             }
+        }
+    }
+
+    /// Records that connection `id` was closed for `reason` (once per connection).
+    fn record_close(&mut self, id: u32, reason: DisconnectReason) {
+        if !self.closes.iter().any(|(c, _)| *c == id) {
+            self.closes.push((id, reason));
         }
     }
 

@@ -46,9 +46,9 @@ enum Cmd {
 
 #[derive(Debug, Args)]
 struct Target {
-    /// Server address.
+    /// Server address, `HOST:PORT` (a name is resolved once, first address wins).
     #[arg(long, env = "CRUMPLE_SERVER")]
-    server: SocketAddr,
+    server: String,
     /// Hex SHA-256 of the server certificate.
     #[arg(long, env = "CRUMPLE_CERT_SHA256", conflicts_with_all = ["cert_sha256_file", "insecure"])]
     cert_sha256: Option<String>,
@@ -61,6 +61,17 @@ struct Target {
 }
 
 impl Target {
+    async fn addr(&self) -> Result<SocketAddr, String> {
+        if let Ok(a) = self.server.parse() {
+            return Ok(a);
+        }
+        tokio::net::lookup_host(&self.server)
+            .await
+            .map_err(|e| format!("{}: {e}", self.server))?
+            .next()
+            .ok_or_else(|| format!("{}: no address", self.server))
+    }
+
     fn pin(&self) -> Result<Pin, String> {
         if self.insecure {
             return Ok(Pin::Insecure);
@@ -150,8 +161,9 @@ async fn run(cmd: Cmd) -> Result<ExitCode, String> {
         }
         Cmd::Ping { target } => {
             let pin = target.pin()?;
-            let ep = crumple_client::client_endpoint(target.server).map_err(|e| e.to_string())?;
-            let conn = crumple_client::connect(&ep, target.server, pin)
+            let addr = target.addr().await?;
+            let ep = crumple_client::client_endpoint(addr).map_err(|e| e.to_string())?;
+            let conn = crumple_client::connect(&ep, addr, pin)
                 .await
                 .map_err(|e| e.to_string())?;
             conn.close(0u32.into(), b"ping");
@@ -161,7 +173,7 @@ async fn run(cmd: Cmd) -> Result<ExitCode, String> {
         }
         Cmd::Bot(a) => {
             let cfg = SwarmConfig {
-                server: a.target.server,
+                server: a.target.addr().await?,
                 pin: a.target.pin()?,
                 token: a.token,
                 bots: a.bots,
