@@ -13,23 +13,28 @@ use tokio::net::UdpSocket;
 async fn run(cfg: ImpairConfig, n: u32) -> (crumple_client::impair::RelayStats, Vec<u32>) {
     let sink = UdpSocket::bind("127.0.0.1:0").await.unwrap();
     let relay = Relay::start(sink.local_addr().unwrap(), cfg).await.unwrap();
+    // Read while sending, so the sink's socket buffer never overflows.
+    let reader = tokio::spawn(async move {
+        let mut got = Vec::new();
+        let mut buf = [0u8; 16];
+        while let Ok(Ok(len)) =
+            tokio::time::timeout(Duration::from_millis(300), sink.recv(&mut buf)).await
+        {
+            if len == 4 {
+                got.push(u32::from_le_bytes([buf[0], buf[1], buf[2], buf[3]]));
+            }
+        }
+        got
+    });
     let client = UdpSocket::bind("127.0.0.1:0").await.unwrap();
     client.connect(relay.local_addr()).await.unwrap();
     for i in 0..n {
         client.send(&i.to_le_bytes()).await.unwrap();
-        if i % 50 == 0 {
+        if i % 20 == 0 {
             tokio::time::sleep(Duration::from_millis(1)).await;
         }
     }
-    let mut got = Vec::new();
-    let mut buf = [0u8; 16];
-    while let Ok(Ok(len)) =
-        tokio::time::timeout(Duration::from_millis(300), sink.recv(&mut buf)).await
-    {
-        if len == 4 {
-            got.push(u32::from_le_bytes([buf[0], buf[1], buf[2], buf[3]]));
-        }
-    }
+    let got = reader.await.unwrap();
     (relay.stats(), got)
 }
 

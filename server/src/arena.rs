@@ -201,12 +201,12 @@ impl Driver {
         self.last_speed = speed;
         match self.phase {
             Phase::Drive => CarInput {
-                throttle: 1.0,
+                throttle: THROTTLE_SIGN,
                 brake: 0.0,
                 steer: steer_toward(snap, self.target),
             },
             Phase::Reverse => CarInput {
-                throttle: -0.7,
+                throttle: -0.7 * THROTTLE_SIGN,
                 brake: 0.0,
                 steer: self.reverse_steer,
             },
@@ -236,8 +236,13 @@ fn steer_toward(snap: &CarSnapshot, target: Vec3) -> f32 {
     (d * STEER_SIGN * 2.0).clamp(-1.0, 1.0)
 }
 
-/// +1 when a positive steer turns the car toward positive yaw (left).
+/// +1 when a positive steer turns a car that drives forwards toward positive yaw (left).
 const STEER_SIGN: f32 = 1.0;
+/// The throttle that drives the car nose first. In the shared world a
+/// positive `CarInput::throttle` currently pushes the car backwards (measured
+/// by `arena_ai_steers_toward_and_crashes`; reported to the core's owner),
+/// so the AI flips it here.
+const THROTTLE_SIGN: f32 = -1.0;
 
 #[cfg(test)]
 mod tests {

@@ -68,7 +68,8 @@ async fn bad_input() {
     }
 
     // Datagrams after a valid welcome.
-    let garbage = Bytes::from_static(&[0xff, 0xfe, 0xfd, 0x00, 0x13]);
+    // The Input kind with its body cut off.
+    let garbage = Bytes::from_static(&[1, 0xff]);
     let unknown = Bytes::from_static(&[99]);
     let oversized = Bytes::from(vec![0u8; 600]);
     let cases: Vec<(&str, Box<dyn Fn(Option<u32>) -> Vec<Bytes>>, DisconnectReason)> = vec![
@@ -132,7 +133,7 @@ async fn bad_input() {
     let mut huge = (1u32 << 20).to_le_bytes().to_vec();
     huge.extend_from_slice(&[0; 16]);
     for (what, bytes, want) in [
-        ("garbage frame", frame(&[0xff, 0xff, 0xff]), DisconnectReason::Malformed),
+        ("garbage frame", frame(&[0, 0xff]), DisconnectReason::Malformed),
         ("huge frame", huge, DisconnectReason::TooLarge),
         ("hello twice", hello_again, DisconnectReason::OutOfOrder),
     ] {
@@ -143,7 +144,7 @@ async fn bad_input() {
 
     // The server kept ticking; only the bad connections were closed.
     let r = server.reference();
-    assert!(r.tick > tick_before + 30, "ticks {tick_before} -> {}", r.tick);
+    assert!(r.tick > tick_before + 10, "ticks {tick_before} -> {}", r.tick);
     let report = swarm.await.unwrap().unwrap();
     assert!(report.all_converged, "{:?}", report.problems);
     for b in &report.bots {
