@@ -188,7 +188,11 @@ impl Policy {
 }
 
 /// Runs one bot until `ctl` says finish or the server closes it.
-pub async fn run_bot(cfg: BotConfig, started: Instant, mut ctl: watch::Receiver<BotCtl>) -> BotReport {
+pub async fn run_bot(
+    cfg: BotConfig,
+    started: Instant,
+    mut ctl: watch::Receiver<BotCtl>,
+) -> BotReport {
     let mut report = BotReport {
         name: cfg.name.clone(),
         joined_after_s: started.elapsed().as_secs_f64(),
@@ -211,7 +215,16 @@ pub async fn run_bot(cfg: BotConfig, started: Instant, mut ctl: watch::Receiver<
     let t_conn = Instant::now();
     let mut session = ClientSession::new(cfg.token.clone());
     let mut mirror = MeshMirror::new(cfg.normals);
-    if let Err(e) = drive(&cfg, &conn, &mut session, &mut mirror, &mut report, &mut ctl).await {
+    if let Err(e) = drive(
+        &cfg,
+        &conn,
+        &mut session,
+        &mut mirror,
+        &mut report,
+        &mut ctl,
+    )
+    .await
+    {
         report.error = Some(e);
     }
     report.connected_s = t_conn.elapsed().as_secs_f64();
@@ -238,7 +251,10 @@ pub async fn run_bot(cfg: BotConfig, started: Instant, mut ctl: watch::Receiver<
     }
     report.vertices_updated = mirror.vertices_updated;
     if report.closed.is_none() {
-        conn.close(VarInt::from_u32(DisconnectReason::ClientLeft.code()), b"bye");
+        conn.close(
+            VarInt::from_u32(DisconnectReason::ClientLeft.code()),
+            b"bye",
+        );
     }
     endpoint.wait_idle().await;
     report
@@ -325,10 +341,16 @@ async fn drive(
                         .get(&car)
                         .and_then(|c| session.models().get(&c.model));
                     if let Some(info) = info {
-                        mirror.add_car(car, info).map_err(|e: MirrorError| e.to_string())?;
+                        mirror
+                            .add_car(car, info)
+                            .map_err(|e: MirrorError| e.to_string())?;
                     }
                 }
-                ClientEvent::Damage { car, tick, verified } => {
+                ClientEvent::Damage {
+                    car,
+                    tick,
+                    verified,
+                } => {
                     if tick > last_tick {
                         last_tick = tick;
                         report.ticks_seen += 1;

@@ -229,7 +229,13 @@ fn count(stats: &Mutex<RelayStats>, f: impl FnOnce(&mut RelayStats)) {
 }
 
 /// Sends `bytes` to `to` (or on a connected socket when `to` is None) per `fate`.
-fn deliver(sock: Arc<UdpSocket>, to: Option<SocketAddr>, bytes: Vec<u8>, fate: Fate, delay: Duration) {
+fn deliver(
+    sock: Arc<UdpSocket>,
+    to: Option<SocketAddr>,
+    bytes: Vec<u8>,
+    fate: Fate,
+    delay: Duration,
+) {
     let Fate::Deliver { copies, late } = fate else {
         return;
     };
@@ -340,8 +346,13 @@ mod tests {
 
     #[test]
     fn impair_spec_parses() {
-        let c: ImpairConfig = "loss=0.1,reorder=0.05,duplicate=0.02,seed=7".parse().unwrap();
-        assert_eq!((c.loss, c.reorder, c.duplicate, c.seed), (0.1, 0.05, 0.02, 7));
+        let c: ImpairConfig = "loss=0.1,reorder=0.05,duplicate=0.02,seed=7"
+            .parse()
+            .unwrap();
+        assert_eq!(
+            (c.loss, c.reorder, c.duplicate, c.seed),
+            (0.1, 0.05, 0.02, 7)
+        );
         assert!("loss=2".parse::<ImpairConfig>().is_err());
         assert!("lost=0.1".parse::<ImpairConfig>().is_err());
         assert!("loss".parse::<ImpairConfig>().is_err());
@@ -350,7 +361,9 @@ mod tests {
 
     #[test]
     fn impair_fates_are_seeded_and_near_their_rates() {
-        let cfg: ImpairConfig = "loss=0.1,reorder=0.05,duplicate=0.02,seed=7".parse().unwrap();
+        let cfg: ImpairConfig = "loss=0.1,reorder=0.05,duplicate=0.02,seed=7"
+            .parse()
+            .unwrap();
         let run = |cfg| {
             let mut i = Impairer::new(cfg, 0);
             let mut s = DirStats::default();

@@ -130,7 +130,10 @@ pub fn summarise(bots: Vec<BotReport>, seconds: f64) -> SwarmReport {
             problems.push(format!("{}: error {e}", b.name));
         }
         if b.digest_checks_failed > 0 {
-            problems.push(format!("{}: {} failed digest checks", b.name, b.digest_checks_failed));
+            problems.push(format!(
+                "{}: {} failed digest checks",
+                b.name, b.digest_checks_failed
+            ));
         }
         if b.cars_seen != cars {
             problems.push(format!("{}: saw {} of {cars} cars", b.name, b.cars_seen));

@@ -32,7 +32,9 @@ async fn pin_right_fingerprint_connects_wrong_is_refused() {
         let addr = srv.local_addr().unwrap();
         let ep = client_endpoint(addr).unwrap();
 
-        let ok = connect(&ep, addr, Pin::from_hex(&fp).unwrap()).await.unwrap();
+        let ok = connect(&ep, addr, Pin::from_hex(&fp).unwrap())
+            .await
+            .unwrap();
         assert_eq!(ok.remote_address(), addr);
         ok.close(0u32.into(), b"");
 

@@ -46,10 +46,17 @@ async fn relay_counts_add_up_and_are_seeded() {
         assert_eq!(a.flows, 1);
         assert_eq!(a.up.packets, 1000);
         assert_eq!(a.up.sent, a.up.packets - a.up.dropped + a.up.duplicated);
-        assert_eq!(got.len() as u64, a.up.sent, "every datagram sent arrives on loopback");
+        assert_eq!(
+            got.len() as u64,
+            a.up.sent,
+            "every datagram sent arrives on loopback"
+        );
         assert!((150..250).contains(&a.up.dropped), "{a:?}");
         assert!(a.up.duplicated > 40 && a.up.reordered > 40, "{a:?}");
-        assert!(got.windows(2).any(|w| w[1] < w[0]), "some arrive out of order");
+        assert!(
+            got.windows(2).any(|w| w[1] < w[0]),
+            "some arrive out of order"
+        );
         // Same seed, same fates.
         let (b, _) = run(cfg, 1000).await;
         assert_eq!(a.up, b.up);
@@ -63,5 +70,7 @@ async fn relay_counts_add_up_and_are_seeded() {
 #[tokio::test]
 async fn relay_refuses_non_loopback_targets() {
     let cfg = ImpairConfig::default();
-    assert!(Relay::start("192.0.2.1:4433".parse().unwrap(), cfg).await.is_err());
+    assert!(Relay::start("192.0.2.1:4433".parse().unwrap(), cfg)
+        .await
+        .is_err());
 }

@@ -153,7 +153,8 @@ const IMPACT_DV_M_S: f32 = 1.5;
 impl Driver {
     /// The AI of car number `index` under `seed`.
     pub fn new(seed: u64, index: u32, targets: &[Vec3]) -> Self {
-        let mut rng = SplitMix::new(seed ^ (u64::from(index) + 1).wrapping_mul(0xA24B_AED4_963E_E407));
+        let mut rng =
+            SplitMix::new(seed ^ (u64::from(index) + 1).wrapping_mul(0xA24B_AED4_963E_E407));
         let target = pick(&mut rng, targets);
         Self {
             rng,
@@ -252,9 +253,7 @@ mod tests {
     #[test]
     fn arena_ai_steers_toward_and_crashes() {
         let mut arena = Arena::build(2, 24, 60).unwrap();
-        let mut ai: Vec<Driver> = (0..2)
-            .map(|i| Driver::new(7, i, &arena.targets))
-            .collect();
+        let mut ai: Vec<Driver> = (0..2).map(|i| Driver::new(7, i, &arena.targets)).collect();
         for _ in 0..60 * 12 {
             let inputs: Vec<_> = arena
                 .cars

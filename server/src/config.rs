@@ -7,7 +7,11 @@ use clap::Parser;
 
 /// `crumple-server` flags; every flag also reads a `CRUMPLE_*` variable.
 #[derive(Clone, Debug, Parser, PartialEq)]
-#[command(name = "crumple-server", version, about = "Authoritative crumple vehicle-damage server (QUIC)")]
+#[command(
+    name = "crumple-server",
+    version,
+    about = "Authoritative crumple vehicle-damage server (QUIC)"
+)]
 pub struct ServerArgs {
     /// UDP address to listen on (port 0 picks a free port; the JSON line says which).
     #[arg(long, env = "CRUMPLE_BIND", default_value = "127.0.0.1:4433")]

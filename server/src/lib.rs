@@ -14,6 +14,6 @@ pub mod net;
 pub mod server;
 
 pub use config::ServerArgs;
-pub use server::{start, start_with_limits, Reference, RefCar, ServerError, ServerHandle};
+pub use server::{start, start_with_limits, RefCar, Reference, ServerError, ServerHandle};
 pub mod config;
 pub mod tls;

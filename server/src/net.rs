@@ -60,7 +60,10 @@ pub enum NetEvent {
 
 /// Closes `conn` with `reason` as the application close code.
 pub fn close(conn: &Connection, reason: DisconnectReason) {
-    conn.close(VarInt::from_u32(reason.code()), reason.to_string().as_bytes());
+    conn.close(
+        VarInt::from_u32(reason.code()),
+        reason.to_string().as_bytes(),
+    );
 }
 
 /// What the writer task of a stream does next.
@@ -104,7 +107,11 @@ impl StreamWriter {
     /// After what is queued has been delivered (or 500 ms have passed),
     /// closes `conn` with `reason`.
     pub fn close_after_flush(&self, conn: &Connection, reason: DisconnectReason) {
-        if self.tx.send(WriterCmd::Close(conn.clone(), reason)).is_err() {
+        if self
+            .tx
+            .send(WriterCmd::Close(conn.clone(), reason))
+            .is_err()
+        {
             close(conn, reason);
         }
     }

@@ -88,7 +88,13 @@ pub struct TickMetrics {
 pub const PHASES: usize = 7;
 /// Tick phase names, in order (see [`ServerState::tick`]).
 pub const PHASE_NAMES: [&str; PHASES] = [
-    "network", "sessions", "ai", "world", "replicate", "transmit", "close",
+    "network",
+    "sessions",
+    "ai",
+    "world",
+    "replicate",
+    "transmit",
+    "close",
 ];
 
 /// What a finished server did.
@@ -309,7 +315,14 @@ impl ServerState {
             if let Some(&(_, input)) = self.driven.get(&car) {
                 inputs.push((car, input));
             } else if !ai_on {
-                inputs.push((car, CarInput { throttle: 0.0, brake: 1.0, steer: 0.0 }));
+                inputs.push((
+                    car,
+                    CarInput {
+                        throttle: 0.0,
+                        brake: 1.0,
+                        steer: 0.0,
+                    },
+                ));
             } else if let (Ok(snap), Some(d)) =
                 (self.arena.world.snapshot(car), self.drivers.get_mut(i))
             {
@@ -416,15 +429,18 @@ impl ServerState {
                         self.summary.clients_seen += 1;
                         info!(conn = id, car = ?car.map(|c| c.0), "client accepted");
                     }
-                    ServerEvent::Input { car, input } => {
-                        match self.driven.get_mut(&car) {
-                            Some((owner, slot)) if *owner == id => *slot = input,
-                            _ => {
-                                warn!(conn = id, car = car.0, code = DisconnectReason::NotYourCar.code(), "closing connection: input for a car it does not own");
-                                c.session.close(DisconnectReason::NotYourCar);
-                            }
+                    ServerEvent::Input { car, input } => match self.driven.get_mut(&car) {
+                        Some((owner, slot)) if *owner == id => *slot = input,
+                        _ => {
+                            warn!(
+                                conn = id,
+                                car = car.0,
+                                code = DisconnectReason::NotYourCar.code(),
+                                "closing connection: input for a car it does not own"
+                            );
+                            c.session.close(DisconnectReason::NotYourCar);
                         }
-                    }
+                    },
                 }
             }
         }

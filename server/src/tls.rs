@@ -119,7 +119,10 @@ impl ServerIdentity {
             cert_pem.push_str(&pem_block("CERTIFICATE", c));
         }
         write("cert.pem", cert_pem.as_bytes())?;
-        write("key.pem", pem_block("PRIVATE KEY", self.key.secret_der()).as_bytes())?;
+        write(
+            "key.pem",
+            pem_block("PRIVATE KEY", self.key.secret_der()).as_bytes(),
+        )?;
         write("cert.sha256", format!("{}\n", self.fingerprint).as_bytes())
     }
 
@@ -199,8 +202,8 @@ mod tests {
         assert_eq!(id.fingerprint.len(), 64);
         let dir = tempfile::tempdir().unwrap();
         id.write_to(dir.path()).unwrap();
-        let back =
-            ServerIdentity::load(&dir.path().join("cert.pem"), &dir.path().join("key.pem")).unwrap();
+        let back = ServerIdentity::load(&dir.path().join("cert.pem"), &dir.path().join("key.pem"))
+            .unwrap();
         assert_eq!(back.fingerprint, id.fingerprint);
         assert_eq!(back.chain, id.chain);
         let pinned = std::fs::read_to_string(dir.path().join("cert.sha256")).unwrap();

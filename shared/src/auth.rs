@@ -171,7 +171,9 @@ mod tests {
 
     #[test]
     fn auth_malformed_tokens_are_rejected() {
-        for t in ["", "a", "a.b", "a.1", "a..00", "a.x.00", "a.1.zz", "a.-1.00", "a.1.0"] {
+        for t in [
+            "", "a", "a.b", "a.1", "a..00", "a.x.00", "a.1.zz", "a.-1.00", "a.1.0",
+        ] {
             let r = verify(SECRET, t, 0);
             assert!(
                 matches!(

@@ -16,6 +16,9 @@ use crumple_tests::{pin_of, raw_client, test_args, wait_close_code, RawError, TE
 
 const SECRET: &str = "e2e-secret";
 
+/// Builds a bad client's datagrams from the car it was given.
+type MakeDatagrams = Box<dyn Fn(Option<u32>) -> Vec<Bytes>>;
+
 fn now() -> u64 {
     SystemTime::now()
         .duration_since(UNIX_EPOCH)
@@ -36,7 +39,9 @@ async fn bad_input() {
         max_datagram: 300,
         ..Limits::default()
     };
-    let server = crumple_server::start_with_limits(args, limits).await.unwrap();
+    let server = crumple_server::start_with_limits(args, limits)
+        .await
+        .unwrap();
     let addr = server.local_addr;
     let pin = pin_of(&server);
     let good = auth::mint(SECRET.as_bytes(), "bot", now() + 600).unwrap();
@@ -72,10 +77,22 @@ async fn bad_input() {
     let garbage = Bytes::from_static(&[1, 0xff]);
     let unknown = Bytes::from_static(&[99]);
     let oversized = Bytes::from(vec![0u8; 600]);
-    let cases: Vec<(&str, Box<dyn Fn(Option<u32>) -> Vec<Bytes>>, DisconnectReason)> = vec![
-        ("garbage datagram", Box::new(move |_| vec![garbage.clone()]), DisconnectReason::Malformed),
-        ("unknown kind", Box::new(move |_| vec![unknown.clone()]), DisconnectReason::UnknownKind),
-        ("oversized datagram", Box::new(move |_| vec![oversized.clone()]), DisconnectReason::TooLarge),
+    let cases: Vec<(&str, MakeDatagrams, DisconnectReason)> = vec![
+        (
+            "garbage datagram",
+            Box::new(move |_| vec![garbage.clone()]),
+            DisconnectReason::Malformed,
+        ),
+        (
+            "unknown kind",
+            Box::new(move |_| vec![unknown.clone()]),
+            DisconnectReason::UnknownKind,
+        ),
+        (
+            "oversized datagram",
+            Box::new(move |_| vec![oversized.clone()]),
+            DisconnectReason::TooLarge,
+        ),
         (
             "flood",
             Box::new(|_| {
@@ -133,7 +150,11 @@ async fn bad_input() {
     let mut huge = (1u32 << 20).to_le_bytes().to_vec();
     huge.extend_from_slice(&[0; 16]);
     for (what, bytes, want) in [
-        ("garbage frame", frame(&[0, 0xff]), DisconnectReason::Malformed),
+        (
+            "garbage frame",
+            frame(&[0, 0xff]),
+            DisconnectReason::Malformed,
+        ),
         ("huge frame", huge, DisconnectReason::TooLarge),
         ("hello twice", hello_again, DisconnectReason::OutOfOrder),
     ] {
@@ -144,7 +165,11 @@ async fn bad_input() {
 
     // The server kept ticking; only the bad connections were closed.
     let r = server.reference();
-    assert!(r.tick > tick_before + 10, "ticks {tick_before} -> {}", r.tick);
+    assert!(
+        r.tick > tick_before + 10,
+        "ticks {tick_before} -> {}",
+        r.tick
+    );
     let report = swarm.await.unwrap().unwrap();
     assert!(report.all_converged, "{:?}", report.problems);
     for b in &report.bots {
@@ -157,5 +182,7 @@ async fn bad_input() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn e2e_bad_input_closes_only_that_connection() {
-    tokio::time::timeout(TEST_TIMEOUT, bad_input()).await.unwrap();
+    tokio::time::timeout(TEST_TIMEOUT, bad_input())
+        .await
+        .unwrap();
 }

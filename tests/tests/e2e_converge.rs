@@ -58,7 +58,11 @@ async fn converge(impair: Option<ImpairConfig>) {
             assert_eq!(b.digest_checks_failed, 0);
         }
     }
-    let late = report.bots.iter().find(|b| b.name == "late-joiner").unwrap();
+    let late = report
+        .bots
+        .iter()
+        .find(|b| b.name == "late-joiner")
+        .unwrap();
     assert!(late.keyframe_bytes > 0);
     if impair.is_some() {
         let r = report.relay.unwrap();
@@ -77,7 +81,9 @@ async fn e2e_four_bots_and_a_late_joiner_converge() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn e2e_converge_through_lossy_relay() {
-    let impair = "loss=0.1,reorder=0.05,duplicate=0.02,seed=7".parse().unwrap();
+    let impair = "loss=0.1,reorder=0.05,duplicate=0.02,seed=7"
+        .parse()
+        .unwrap();
     tokio::time::timeout(TEST_TIMEOUT, converge(Some(impair)))
         .await
         .unwrap();

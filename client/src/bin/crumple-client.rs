@@ -12,7 +12,11 @@ use crumple_client::impair::ImpairConfig;
 use crumple_client::{run_swarm, Pin, SwarmConfig};
 
 #[derive(Debug, Parser)]
-#[command(name = "crumple-client", version, about = "crumple thin client: bots, tokens, ping")]
+#[command(
+    name = "crumple-client",
+    version,
+    about = "crumple thin client: bots, tokens, ping"
+)]
 struct Cli {
     /// Log filter for stderr.
     #[arg(long, env = "CRUMPLE_LOG", default_value = "warn", global = true)]
@@ -78,9 +82,13 @@ impl Target {
         }
         let hex = match (&self.cert_sha256, &self.cert_sha256_file) {
             (Some(h), _) => h.clone(),
-            (None, Some(f)) => std::fs::read_to_string(f).map_err(|e| format!("{}: {e}", f.display()))?,
+            (None, Some(f)) => {
+                std::fs::read_to_string(f).map_err(|e| format!("{}: {e}", f.display()))?
+            }
             (None, None) => {
-                return Err("one of --cert-sha256, --cert-sha256-file or --insecure is required".into())
+                return Err(
+                    "one of --cert-sha256, --cert-sha256-file or --insecure is required".into(),
+                )
             }
         };
         Pin::from_hex(&hex).map_err(|e| e.to_string())
@@ -104,7 +112,12 @@ struct BotArgs {
     #[arg(long)]
     impair: Option<ImpairConfig>,
     /// Token presented by every bot.
-    #[arg(long, env = "CRUMPLE_TOKEN", default_value = "", hide_env_values = true)]
+    #[arg(
+        long,
+        env = "CRUMPLE_TOKEN",
+        default_value = "",
+        hide_env_values = true
+    )]
     token: String,
     /// Seed of the bots' driving.
     #[arg(long, default_value_t = 1)]
@@ -127,7 +140,10 @@ fn main() -> ExitCode {
         .with_env_filter(filter)
         .with_writer(std::io::stderr)
         .init();
-    let rt = match tokio::runtime::Builder::new_multi_thread().enable_all().build() {
+    let rt = match tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()
+    {
         Ok(rt) => rt,
         Err(e) => {
             eprintln!("runtime: {e}");
@@ -154,8 +170,9 @@ async fn run(cmd: Cmd) -> Result<ExitCode, String> {
                 .duration_since(UNIX_EPOCH)
                 .map_err(|e| e.to_string())?
                 .as_secs();
-            let t = crumple_shared::auth::mint(secret.as_bytes(), &subject, now.saturating_add(ttl_s))
-                .map_err(|e| e.to_string())?;
+            let t =
+                crumple_shared::auth::mint(secret.as_bytes(), &subject, now.saturating_add(ttl_s))
+                    .map_err(|e| e.to_string())?;
             println!("{t}");
             Ok(ExitCode::SUCCESS)
         }
