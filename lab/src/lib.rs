@@ -16,13 +16,17 @@
 //!   fit, for the default and the recommended material constants;
 //! - [`report`]: docs/RESULTS.md from the summaries.
 //!
-//! What it does not do: no networking (the `bandwidth` experiment needs the
-//! server and lives elsewhere), no change to the core's constants (the lab
+//! - [`bandwidth`]: the replication protocol's downstream bits per client
+//!   against cars and crash rate, with the naive baselines;
+//!
+//! What it does not do: no sockets (the protocol runs sans-IO over a
+//! simulated link; `crumple-client`'s bot report measures real QUIC), no change to the core's constants (the lab
 //! passes materials in through `CrashConfig::materials`), no committed
 //! third-party meshes (Trigger Rally's GPL cars are fetched into a cache by
 //! `scripts/fetch-cars.sh`). Timings use the wall clock of this machine and
 //! are only comparable within one run.
 
+pub mod bandwidth;
 pub mod car;
 pub mod chart;
 pub mod crush;

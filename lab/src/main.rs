@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
-use crumple_lab::{crush, report, scaling, stability, tradeoff, LabError, RunOptions};
+use crumple_lab::{bandwidth, crush, report, scaling, stability, tradeoff, LabError, RunOptions};
 
 #[derive(Parser, Debug)]
 #[command(
@@ -42,6 +42,7 @@ enum Experiment {
     Scaling(Common),
     /// Residual crush against speed, Campbell fit, recommended materials.
     Crush(Common),
+    Bandwidth(Common),
     /// Every experiment into OUT/<experiment>/ (default car) and
     /// OUT/real-car/ plus OUT/scaling/ (the real car: --mesh, else the cached
     /// Trigger Rally Cordo WRC), then OUT/RESULTS.md.
@@ -74,6 +75,7 @@ fn run(cli: Cli) -> Result<serde_json::Value, LabError> {
         Experiment::Stability(c) => single(c, stability::run),
         Experiment::Scaling(c) => single(c, scaling::run),
         Experiment::Crush(c) => single(c, crush::run),
+        Experiment::Bandwidth(c) => single(c, bandwidth::run_experiment),
         Experiment::All(c) => report::all(&options(c)),
         Experiment::Report { out } => report::write(out),
     }

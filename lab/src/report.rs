@@ -12,7 +12,7 @@ use std::path::{Path, PathBuf};
 use serde_json::{json, Value};
 
 use crate::output::{self, write_summary};
-use crate::{car, crush, scaling, stability, tradeoff, LabError, RunOptions};
+use crate::{bandwidth, car, crush, scaling, stability, tradeoff, LabError, RunOptions};
 
 type Experiment = fn(&RunOptions) -> Result<Value, LabError>;
 
@@ -23,10 +23,11 @@ pub fn all(opts: &RunOptions) -> Result<Value, LabError> {
         Some(m) => m.clone(),
         None => car::reference_car_path()?,
     };
-    let jobs: [(&str, Option<PathBuf>, Experiment); 7] = [
+    let jobs: [(&str, Option<PathBuf>, Experiment); 8] = [
         ("tradeoff", None, tradeoff::run),
         ("stability", None, stability::run),
         ("crush", None, crush::run),
+        ("bandwidth", None, bandwidth::run_experiment),
         ("scaling", Some(real.clone()), scaling::run),
         ("real-car/tradeoff", Some(real.clone()), tradeoff::run),
         ("real-car/stability", Some(real.clone()), stability::run),

@@ -160,3 +160,24 @@ fn crush_quick_on_a_real_car() {
     assert!(at(5.0) < 0.01, "a 5 km/h knock barely dents: {crush:?}");
     exists(dir.path(), &["crush.csv", "crush.svg"]);
 }
+
+#[test]
+fn bandwidth_quick_on_a_real_car() {
+    let dir = tempfile::tempdir().unwrap();
+    let v = run("bandwidth", dir.path());
+    assert_eq!(v["all_converged"], true, "{v}");
+    // Driving without contact sends no damage; crashing does, far below
+    // sending every control point every tick.
+    assert_eq!(v["driving_damage_bits_per_car_s"].as_f64(), Some(0.0));
+    let crash = v["damage_bits_per_crashing_car_s"].as_f64().unwrap();
+    let naive = v["baseline_all_points_f32_bits_per_car_s"]
+        .as_f64()
+        .unwrap();
+    assert!(
+        v["impacts_per_crashing_car_s"].as_f64().unwrap() > 0.0,
+        "{v}"
+    );
+    assert!(crash > 0.0 && crash < naive / 10.0, "{crash} vs {naive}");
+    assert!(dir.path().join("bandwidth.svg").exists());
+    assert!(dir.path().join("bandwidth.csv").exists());
+}

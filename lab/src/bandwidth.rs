@@ -1,0 +1,323 @@
+//! `bandwidth`: downstream bits per client per second against the number of
+//! cars and the crash rate, for damage and transforms separately, against
+//! the naive baselines computed in the same run (every control point as f32
+//! every tick; the full high-detail mesh every tick) and Rigs of Rods'
+//! published ~100 kbit/s per car.
+//!
+//! The server's real replication code ([`crumple_shared::session`]) runs for
+//! one receiver over the simulated link in virtual time, so the figures are
+//! exact byte counts of what the server hands to QUIC (QUIC's own headers
+//! not included; the bot report of `crumple-client` measures those too).
+//! Cars stand in a row, each facing its own wall; in the crashing runs they
+//! charge it at full throttle and reverse a set distance after each impact
+//! (the distance sets the crash rate).
+
+use std::sync::Arc;
+
+use crumple_shared::session::sim_link::{Impairment, SimPipe};
+use crumple_shared::session::{
+    Channel, ClientSession, ServerEvent, ServerSession, SessionParams, SessionStats,
+};
+use crumple_shared::world::{CarId, CarInput, CarModel, Obstacle, Spawn, World, WorldParams};
+use glam::Vec3;
+use serde_json::{json, Value};
+
+use crate::chart::{self, Axes, Series};
+use crate::output::{f, round, Csv};
+use crate::{car, progress, LabError, RunOptions};
+
+const TICK_HZ: f64 = 60.0;
+const CONTROL_POINTS: u32 = 60;
+
+/// One server-client pair over the simulated link.
+struct Link {
+    server: ServerSession,
+    client: ClientSession,
+    down: SimPipe,
+    up: SimPipe,
+}
+
+impl Link {
+    fn new(id: u32) -> Self {
+        Self {
+            server: ServerSession::new(id, SessionParams::default()),
+            client: ClientSession::new(String::new()),
+            down: SimPipe::new(Impairment::NONE, 2 * u64::from(id) + 1),
+            up: SimPipe::new(Impairment::NONE, 2 * u64::from(id) + 2),
+        }
+    }
+
+    fn exchange(&mut self, world: &World, now_ms: u64) {
+        for t in self.up.deliver(now_ms) {
+            // The client is ours and honest; a refusal would show as missing
+            // convergence below.
+            let _ = match t.channel {
+                Channel::Stream => self.server.handle_stream(&t.bytes),
+                Channel::Datagram => self.server.handle_datagram(&t.bytes),
+            };
+        }
+        while let Some(e) = self.server.poll_event() {
+            if let ServerEvent::Hello { .. } = e {
+                self.server.accept(None, world);
+            }
+        }
+        self.server.on_tick(world);
+        while let Some(t) = self.server.poll_transmit(1200) {
+            self.down.send(now_ms, t);
+        }
+        for t in self.down.deliver(now_ms) {
+            let _ = match t.channel {
+                Channel::Stream => self.client.handle_stream(&t.bytes),
+                Channel::Datagram => self.client.handle_datagram(&t.bytes),
+            };
+        }
+        while self.client.poll_event().is_some() {}
+        while let Some(t) = self.client.poll_transmit(1200) {
+            self.up.send(now_ms, t);
+        }
+    }
+
+    fn converged(&self, world: &World) -> bool {
+        (0..world.car_count() as u32).all(|i| {
+            let server = world.damage(CarId(i)).map(|d| d.digest()).ok();
+            server.is_some() && self.client.cars().get(&i).map(|c| c.digest) == server
+        })
+    }
+}
+
+/// What one car does in a crashing run.
+#[derive(Clone, Copy, PartialEq)]
+enum Charge {
+    Charging,
+    Reversing,
+}
+
+/// Figures of one run.
+struct RunFigures {
+    cars: u32,
+    reverse_m: Option<f32>,
+    impacts_per_car_s: f64,
+    damage_bits_per_car_s: f64,
+    transform_bits_per_car_s: f64,
+    keyframe_bits_per_car_s: f64,
+    converged: bool,
+}
+
+/// `reverse_m`: `None` drives back and forth without crashing; `Some(d)`
+/// charges the wall and reverses `d` metres behind the start after each hit.
+fn run(
+    model: &Arc<CarModel>,
+    cars: u32,
+    reverse_m: Option<f32>,
+    seconds: f64,
+) -> Result<RunFigures, LabError> {
+    let mut world = World::new(WorldParams::default())?;
+    let nose = model.bounds.1.x;
+    for i in 0..cars {
+        let z = i as f32 * 6.0;
+        world.add_obstacle(Obstacle::Wall {
+            centre: Vec3::new(nose + 8.0 + 0.5, 0.0, z),
+            half_extents: Vec3::new(0.5, 1.5, 2.5),
+            yaw: 0.0,
+        })?;
+        world.spawn_car(
+            model.clone(),
+            Spawn {
+                position: Vec3::new(0.0, 0.0, z),
+                yaw: 0.0,
+                speed_m_s: 0.0,
+            },
+        )?;
+    }
+    let mut link = Link::new(0);
+    let mut charge = vec![Charge::Reversing; cars as usize];
+    let mut impacts = 0u64;
+    let warm = 60u64;
+    let ticks = (seconds * TICK_HZ) as u64;
+    let mut before = SessionStats::default();
+    for tick in 0..warm + ticks {
+        if tick == warm {
+            before = *link.server.stats();
+            impacts = 0;
+        }
+        let mut inputs = Vec::with_capacity(cars as usize);
+        for i in 0..cars {
+            let s = world.snapshot(CarId(i))?;
+            let throttle = match reverse_m {
+                None => {
+                    if (tick / 120) % 2 == 0 {
+                        -0.6
+                    } else {
+                        0.6
+                    }
+                }
+                Some(back) => {
+                    let c = &mut charge[i as usize];
+                    match *c {
+                        Charge::Charging if s.position.x > 1.0 && s.linvel.x < 0.2 => {
+                            *c = Charge::Reversing;
+                            impacts += 1;
+                        }
+                        Charge::Reversing if s.position.x < -back => *c = Charge::Charging,
+                        _ => {}
+                    }
+                    if *c == Charge::Charging {
+                        1.0
+                    } else {
+                        -1.0
+                    }
+                }
+            };
+            inputs.push((
+                CarId(i),
+                CarInput {
+                    throttle,
+                    ..CarInput::default()
+                },
+            ));
+        }
+        world.step(&inputs);
+        link.exchange(&world, tick * 1000 / 60);
+    }
+    let after = *link.server.stats();
+    let per_car_s = |b: u64| b as f64 * 8.0 / f64::from(cars) / seconds;
+    Ok(RunFigures {
+        cars,
+        reverse_m,
+        impacts_per_car_s: impacts as f64 / f64::from(cars) / seconds,
+        damage_bits_per_car_s: per_car_s(after.damage_bytes - before.damage_bytes),
+        transform_bits_per_car_s: per_car_s(after.transform_bytes - before.transform_bytes),
+        keyframe_bits_per_car_s: per_car_s(after.keyframe_bytes - before.keyframe_bytes),
+        converged: link.converged(&world),
+    })
+}
+
+/// Runs the experiment.
+pub fn run_experiment(opts: &RunOptions) -> Result<Value, LabError> {
+    crate::output::ensure_dir(&opts.out)?;
+    let car = car::load(opts.mesh.as_deref())?;
+    let model = Arc::new(CarModel::new(&car.mesh, CONTROL_POINTS, 1270.0)?);
+    let (cars, reverses, seconds): (&[u32], &[Option<f32>], f64) = if opts.quick {
+        (&[1, 4], &[None, Some(2.0)], 8.0)
+    } else {
+        (&[1, 4, 16], &[None, Some(16.0), Some(8.0), Some(4.0)], 12.0)
+    };
+    let pb = progress::bar((cars.len() * reverses.len()) as u64, "bandwidth");
+    let mut figures = Vec::new();
+    for &n in cars {
+        for &r in reverses {
+            figures.push(run(&model, n, r, seconds)?);
+            pb.inc(1);
+        }
+    }
+    pb.finish_and_clear();
+    let points = f64::from(CONTROL_POINTS);
+    let vertices = car.mesh.positions.len() as f64;
+    let all_points_f32 = points * 96.0 * TICK_HZ;
+    let full_mesh = vertices * 96.0 * TICK_HZ;
+    let mut csv = Csv::new(&[
+        "cars",
+        "reverse_m",
+        "impacts_per_car_s",
+        "damage_bits_per_car_s",
+        "transform_bits_per_car_s",
+        "keyframe_bits_per_car_s",
+        "baseline_all_points_f32_bits_per_car_s",
+        "baseline_full_mesh_bits_per_car_s",
+        "converged",
+    ]);
+    for r in &figures {
+        csv.row(&[
+            r.cars.to_string(),
+            r.reverse_m.map_or("none".into(), |d| d.to_string()),
+            f(r.impacts_per_car_s),
+            f(r.damage_bits_per_car_s),
+            f(r.transform_bits_per_car_s),
+            f(r.keyframe_bits_per_car_s),
+            f(all_points_f32),
+            f(full_mesh),
+            r.converged.to_string(),
+        ]);
+    }
+    csv.write(&opts.out, "bandwidth.csv")?;
+    // Chart: per-client bits per second against cars.
+    let mut series: Vec<Series> = reverses
+        .iter()
+        .map(|&rev| Series {
+            label: match rev {
+                None => "damage + transforms, driving (no crash)".into(),
+                Some(d) => format!("damage + transforms, crashing (reverse {d} m)"),
+            },
+            points: figures
+                .iter()
+                .filter(|r| r.reverse_m == rev)
+                .map(|r| {
+                    let per_car = r.damage_bits_per_car_s + r.transform_bits_per_car_s;
+                    (f64::from(r.cars), (per_car * f64::from(r.cars)).max(1.0))
+                })
+                .collect(),
+            line: true,
+        })
+        .collect();
+    for (label, per_car) in [
+        (
+            "baseline: every control point as f32, 60 Hz",
+            all_points_f32,
+        ),
+        ("baseline: full mesh, 60 Hz", full_mesh),
+        ("Rigs of Rods (~100 kbit/s per car)", 100_000.0),
+    ] {
+        series.push(Series {
+            label: label.into(),
+            points: cars
+                .iter()
+                .map(|&n| (f64::from(n), per_car * f64::from(n)))
+                .collect(),
+            line: true,
+        });
+    }
+    chart::xy(
+        &opts.out.join("bandwidth.svg"),
+        &Axes {
+            title: format!("Downstream bits per client per second ({})", car.name),
+            x_label: "cars".into(),
+            y_label: "bits per second per client".into(),
+            log_x: true,
+            log_y: true,
+        },
+        &series,
+    )?;
+    // The headline: the most frequent crashing in the largest scene.
+    let crashing = figures
+        .iter()
+        .filter(|r| r.reverse_m.is_some())
+        .max_by(|a, b| {
+            (a.cars, a.impacts_per_car_s)
+                .partial_cmp(&(b.cars, b.impacts_per_car_s))
+                .unwrap_or(std::cmp::Ordering::Equal)
+        });
+    let driving = figures.iter().find(|r| r.reverse_m.is_none());
+    Ok(json!({
+        "experiment": "bandwidth",
+        "mesh": car.name,
+        "quick": opts.quick,
+        "control_points": CONTROL_POINTS,
+        "damage_bits_per_crashing_car_s": crashing.map(|r| round(r.damage_bits_per_car_s, 1)),
+        "impacts_per_crashing_car_s": crashing.map(|r| round(r.impacts_per_car_s, 3)),
+        "damage_bits_per_impact": crashing.map(|r| round(r.damage_bits_per_car_s / r.impacts_per_car_s.max(1e-9), 0)),
+        "driving_damage_bits_per_car_s": driving.map(|r| round(r.damage_bits_per_car_s, 1)),
+        "transform_bits_per_moving_car_s": driving.map(|r| round(r.transform_bits_per_car_s, 1)),
+        "baseline_all_points_f32_bits_per_car_s": all_points_f32,
+        "baseline_full_mesh_bits_per_car_s": full_mesh,
+        "all_converged": figures.iter().all(|r| r.converged),
+        "runs": figures.iter().map(|r| json!({
+            "cars": r.cars,
+            "reverse_m": r.reverse_m,
+            "impacts_per_car_s": round(r.impacts_per_car_s, 3),
+            "damage_bits_per_car_s": round(r.damage_bits_per_car_s, 1),
+            "transform_bits_per_car_s": round(r.transform_bits_per_car_s, 1),
+            "keyframe_bits_per_car_s": round(r.keyframe_bits_per_car_s, 1),
+            "converged": r.converged,
+        })).collect::<Vec<_>>(),
+    }))
+}
