@@ -21,26 +21,13 @@ use crate::{car, progress, LabError, RunOptions};
 /// Crush below this (m) counts as none for the fit.
 pub const CRUSH_EPS_M: f32 = 0.001;
 
-/// The material constants the lab recommends: the candidate of the search
-/// that puts the 56 km/h crush in 0.4-0.7 m and passes the core's crash
-/// tests with the lowest b0 (steel and bumper moduli x0.65, steel yield
-/// strain halved). b0 stays near 15 km/h: no material of the grid brings it
-/// to 5-10 km/h without a 5 km/h knock leaving more than 1 mm (see
-/// RESULTS.md).
+/// The material constants the lab recommends: the core's defaults
+/// (`MaterialTable::default()`), which were calibrated with this experiment
+/// (strain hardening makes the crush force grow with crush, so the speed-crush
+/// line is straight). The search below scans the neighbourhood of the
+/// defaults to show how sensitive the targets are to each constant.
 pub fn recommended() -> MaterialTable {
-    MaterialTable(vec![
-        Material {
-            modulus_pa: 0.78e6,
-            yield_strain: 0.006,
-            elastic_limit_m: 0.02,
-            ..Material::STEEL
-        },
-        Material {
-            modulus_pa: 0.1235e6,
-            elastic_limit_m: 0.06,
-            ..Material::PLASTIC_BUMPER
-        },
-    ])
+    MaterialTable::default()
 }
 
 /// Crush figures of one material table.
@@ -207,6 +194,7 @@ fn table_json(t: &MaterialTable) -> Value {
             "elastic_limit_m": m.elastic_limit_m,
             "break_strain": if m.break_strain.is_finite() { json!(m.break_strain) } else { json!("inf") },
             "bend_factor": m.bend_factor,
+            "hardening": m.hardening,
         })
     };
     json!({

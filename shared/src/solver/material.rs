@@ -46,7 +46,7 @@ impl Material {
     pub const STEEL: Self = Self {
         modulus_pa: 0.36e6,
         yield_strain: 0.012,
-        elastic_limit_m: 0.03,
+        elastic_limit_m: 0.028,
         hardening: 0.35,
         break_strain: f32::INFINITY,
         bend_factor: 0.1,
