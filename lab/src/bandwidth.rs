@@ -180,6 +180,28 @@ fn run(
         link.exchange(&world, tick * 1000 / 60);
     }
     let after = *link.server.stats();
+    // Brake (not measured) until no damage has changed for half a second,
+    // so that convergence is checked at rest, not in the middle of a crash.
+    let brake: Vec<_> = (0..cars)
+        .map(|i| {
+            (
+                CarId(i),
+                CarInput {
+                    brake: 1.0,
+                    ..CarInput::default()
+                },
+            )
+        })
+        .collect();
+    let mut quiet = 0;
+    for tick in warm + ticks..warm + ticks + 600 {
+        let changed = world.step(&brake).changed_points;
+        link.exchange(&world, tick * 1000 / 60);
+        quiet = if changed == 0 { quiet + 1 } else { 0 };
+        if quiet >= 30 {
+            break;
+        }
+    }
     let per_car_s = |b: u64| b as f64 * 8.0 / f64::from(cars) / seconds;
     Ok(RunFigures {
         cars,

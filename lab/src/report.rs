@@ -106,7 +106,7 @@ pub fn write(out: &Path) -> Result<Value, LabError> {
          converted from its +Z up, +Y forward frame and scaled by its `.vehicle` file.\n"
     );
     let mut figures = serde_json::Map::new();
-    let sections: [(&str, &str); 7] = [
+    let sections: [(&str, &str); 8] = [
         ("tradeoff", "Accuracy vs cost (default car)"),
         ("real-car/tradeoff", "Accuracy vs cost (real car)"),
         ("stability", "Stability (default car)"),
@@ -114,6 +114,7 @@ pub fn write(out: &Path) -> Result<Value, LabError> {
         ("scaling", "Scaling (real car)"),
         ("crush", "Crush vs speed (default car)"),
         ("real-car/crush", "Crush vs speed (real car)"),
+        ("bandwidth", "Bandwidth per client (default car)"),
     ];
     for (dir, title) in sections {
         let Some(s) = read(&out.join(dir)) else {
@@ -179,6 +180,18 @@ pub fn write(out: &Path) -> Result<Value, LabError> {
                 "default_materials.passes_core_tests",
                 "search_candidates",
                 "search_meeting_targets",
+            ],
+            Some("bandwidth") => &[
+                "mesh",
+                "control_points",
+                "damage_bits_per_crashing_car_s",
+                "impacts_per_crashing_car_s",
+                "damage_bits_per_impact",
+                "driving_damage_bits_per_car_s",
+                "transform_bits_per_moving_car_s",
+                "baseline_all_points_f32_bits_per_car_s",
+                "baseline_full_mesh_bits_per_car_s",
+                "all_converged",
             ],
             _ => &[],
         };
@@ -276,6 +289,24 @@ pub fn write(out: &Path) -> Result<Value, LabError> {
                     );
                 }
                 let _ = writeln!(md, "\n![tradeoff]({dir}/tradeoff.svg)");
+            }
+            Some("bandwidth") => {
+                let _ = writeln!(md, "\nPer run (bits per car per second, one receiver; reverse: metres backed off between impacts, none = driving without crashing):\n\n| cars | reverse m | impacts/car/s | damage | transforms | keyframes |\n|---|---|---|---|---|---|");
+                for p in s["runs"].as_array().cloned().unwrap_or_default() {
+                    row(
+                        &mut md,
+                        &[
+                            "cars",
+                            "reverse_m",
+                            "impacts_per_car_s",
+                            "damage_bits_per_car_s",
+                            "transform_bits_per_car_s",
+                            "keyframe_bits_per_car_s",
+                        ]
+                        .map(|k| show(&p[k])),
+                    );
+                }
+                let _ = writeln!(md, "\n![bandwidth]({dir}/bandwidth.svg)");
             }
             Some("scaling") => {
                 let _ = writeln!(
