@@ -10,6 +10,7 @@ use serde::Serialize;
 use tokio::sync::{mpsc, watch};
 use tracing::{debug, warn};
 
+use crumple_shared::rng::SplitMix64;
 use crumple_shared::session::{Channel, ClientEvent, ClientSession};
 use crumple_shared::wire::DisconnectReason;
 use crumple_shared::world::CarInput;
@@ -138,25 +139,11 @@ pub enum BotCtl {
     Finish,
 }
 
-/// A small seeded generator (SplitMix64) for the policy.
-#[derive(Clone, Debug)]
-struct Rng(u64);
-
-impl Rng {
-    fn unit(&mut self) -> f32 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        ((z ^ (z >> 31)) >> 40) as f32 / (1u64 << 24) as f32
-    }
-}
-
 /// The bot's driving policy: full throttle with a steer that changes every
 /// second or so, and a reverse now and then.
 #[derive(Clone, Debug)]
 struct Policy {
-    rng: Rng,
+    rng: SplitMix64,
     steer: f32,
     ticks_left: u32,
     reversing: bool,
@@ -165,7 +152,7 @@ struct Policy {
 impl Policy {
     fn new(seed: u64) -> Self {
         Self {
-            rng: Rng(seed),
+            rng: SplitMix64::new(seed),
             steer: 0.0,
             ticks_left: 0,
             reversing: false,

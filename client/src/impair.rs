@@ -13,6 +13,7 @@ use std::str::FromStr;
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
+use crumple_shared::rng::SplitMix64;
 use tokio::net::UdpSocket;
 use tokio::task::JoinHandle;
 
@@ -106,7 +107,7 @@ pub enum Fate {
 /// The seeded decision maker of one direction of one flow.
 #[derive(Clone, Debug)]
 pub struct Impairer {
-    state: u64,
+    state: SplitMix64,
     cfg: ImpairConfig,
 }
 
@@ -114,17 +115,13 @@ impl Impairer {
     /// A generator for `cfg`, further keyed by `stream` (flow and direction).
     pub fn new(cfg: ImpairConfig, stream: u64) -> Self {
         Self {
-            state: cfg.seed ^ stream.wrapping_mul(0xD1B5_4A32_D192_ED03),
+            state: SplitMix64::new(cfg.seed ^ stream.wrapping_mul(0xD1B5_4A32_D192_ED03)),
             cfg,
         }
     }
 
     fn unit(&mut self) -> f64 {
-        self.state = self.state.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.state;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
+        self.state.unit_f64()
     }
 
     /// The fate of the next datagram.

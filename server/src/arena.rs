@@ -12,6 +12,7 @@ use std::sync::Arc;
 use glam::Vec3;
 
 use crumple_shared::mesh::default_car;
+use crumple_shared::rng::SplitMix64;
 use crumple_shared::world::{
     CarId, CarInput, CarModel, CarSnapshot, Obstacle, Spawn, World, WorldError, WorldParams,
 };
@@ -98,36 +99,6 @@ impl Arena {
     }
 }
 
-/// A small seeded generator (SplitMix64): the AI's only randomness.
-#[derive(Clone, Debug)]
-pub struct SplitMix(u64);
-
-impl SplitMix {
-    /// A generator from a seed.
-    pub fn new(seed: u64) -> Self {
-        Self(seed)
-    }
-
-    /// The next 64 random bits.
-    pub fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-
-    /// Uniform in `[0, 1)`.
-    pub fn unit(&mut self) -> f32 {
-        (self.next_u64() >> 40) as f32 / (1u64 << 24) as f32
-    }
-
-    /// Uniform in `0..n` (`n > 0`).
-    pub fn below(&mut self, n: usize) -> usize {
-        (self.next_u64() % n.max(1) as u64) as usize
-    }
-}
-
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 enum Phase {
     Drive,
@@ -137,7 +108,7 @@ enum Phase {
 /// The AI of one car.
 #[derive(Clone, Debug)]
 pub struct Driver {
-    rng: SplitMix,
+    rng: SplitMix64,
     target: Vec3,
     phase: Phase,
     ticks: u32,
@@ -154,7 +125,7 @@ impl Driver {
     /// The AI of car number `index` under `seed`.
     pub fn new(seed: u64, index: u32, targets: &[Vec3]) -> Self {
         let mut rng =
-            SplitMix::new(seed ^ (u64::from(index) + 1).wrapping_mul(0xA24B_AED4_963E_E407));
+            SplitMix64::new(seed ^ (u64::from(index) + 1).wrapping_mul(0xA24B_AED4_963E_E407));
         let target = pick(&mut rng, targets);
         Self {
             rng,
@@ -215,7 +186,7 @@ impl Driver {
     }
 }
 
-fn pick(rng: &mut SplitMix, targets: &[Vec3]) -> Vec3 {
+fn pick(rng: &mut SplitMix64, targets: &[Vec3]) -> Vec3 {
     targets
         .get(rng.below(targets.len()))
         .copied()
@@ -286,10 +257,10 @@ mod tests {
     #[test]
     fn splitmix_is_seeded() {
         let a: Vec<u64> = {
-            let mut r = SplitMix::new(3);
+            let mut r = SplitMix64::new(3);
             (0..4).map(|_| r.next_u64()).collect()
         };
-        let mut r = SplitMix::new(3);
+        let mut r = SplitMix64::new(3);
         assert_eq!(a, (0..4).map(|_| r.next_u64()).collect::<Vec<_>>());
         assert!((0..100).all(|_| r.unit() < 1.0));
     }

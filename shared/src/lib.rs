@@ -22,6 +22,7 @@ pub mod control;
 pub mod digest;
 pub mod mesh;
 pub mod quant;
+pub mod rng;
 pub mod scenario;
 pub mod session;
 pub mod skin;

@@ -7,26 +7,10 @@
 use std::sync::Arc;
 
 use crumple_shared::mesh::default_car;
+use crumple_shared::rng::SplitMix64;
 use crumple_shared::solver::SimParams;
 use crumple_shared::world::{CarInput, CarModel, Obstacle, Spawn, World, WorldParams};
 use glam::Vec3;
-
-/// SplitMix64: a seeded generator for the scenes (no OS randomness).
-struct Rng(u64);
-
-impl Rng {
-    fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-    /// Uniform in [lo, hi).
-    fn range(&mut self, lo: f32, hi: f32) -> f32 {
-        lo + (hi - lo) * ((self.next() >> 40) as f32 / (1u64 << 24) as f32)
-    }
-}
 
 const SCENES: u64 = 1000;
 
@@ -41,7 +25,7 @@ fn a_thousand_random_crashes_stay_finite_and_bounded() {
     let mut coarse_dt = 0;
     let mut contacts = 0u64;
     for seed in 0..SCENES {
-        let mut rng = Rng(seed);
+        let mut rng = SplitMix64::new(seed);
         let dt = if seed % 2 == 0 {
             1.0 / 60.0
         } else {
@@ -61,7 +45,7 @@ fn a_thousand_random_crashes_stay_finite_and_bounded() {
         let ahead = rng.range(3.0, 8.0);
         let side = rng.range(-1.5, 1.5);
         let yaw = rng.range(-1.0, 1.0);
-        let barrier = match rng.next() % 3 {
+        let barrier = match rng.next_u64() % 3 {
             0 => Obstacle::Wall {
                 centre: Vec3::new(ahead + 0.5, 0.0, side),
                 half_extents: Vec3::new(0.5, 1.5, 4.0),
@@ -86,7 +70,7 @@ fn a_thousand_random_crashes_stay_finite_and_bounded() {
             rng.range(0.0, 300.0)
         };
         fastest = fastest.max(kmh);
-        let model = &models[(rng.next() % 2) as usize];
+        let model = &models[(rng.next_u64() % 2) as usize];
         let car = world
             .spawn_car(
                 model.clone(),

@@ -5,6 +5,7 @@
 //! randomness a seed.
 
 use super::{Channel, Transmit};
+use crate::rng::SplitMix64;
 
 /// How a link mistreats datagrams (the stream is always reliable and ordered).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -35,28 +36,10 @@ impl Impairment {
     };
 }
 
-/// SplitMix64, the link's seeded generator.
-#[derive(Clone, Debug)]
-struct SplitMix(u64);
-
-impl SplitMix {
-    fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-
-    fn chance(&mut self, p: f64) -> bool {
-        ((self.next() >> 11) as f64 / (1u64 << 53) as f64) < p
-    }
-}
-
 /// One direction of a simulated connection.
 #[derive(Clone, Debug)]
 pub struct SimPipe {
-    rng: SplitMix,
+    rng: SplitMix64,
     impair: Impairment,
     queue: Vec<(u64, u64, Transmit)>,
     sent: u64,
@@ -71,7 +54,7 @@ impl SimPipe {
     /// A pipe with these impairments; `salt` decorrelates pipes that share a seed.
     pub fn new(impair: Impairment, salt: u64) -> Self {
         Self {
-            rng: SplitMix(impair.seed ^ salt.wrapping_mul(0x9E37_79B9)),
+            rng: SplitMix64::new(impair.seed ^ salt.wrapping_mul(0x9E37_79B9)),
             impair,
             queue: Vec::new(),
             sent: 0,
@@ -84,7 +67,7 @@ impl SimPipe {
     /// Sends at virtual time `now_ms`.
     pub fn send(&mut self, now_ms: u64, t: Transmit) {
         self.sent += 1;
-        let at = now_ms + self.impair.delay_ms + self.rng.next() % 10;
+        let at = now_ms + self.impair.delay_ms + self.rng.next_u64() % 10;
         match t.channel {
             Channel::Stream => {
                 self.bytes_offered.0 += t.bytes.len() as u64;
