@@ -17,7 +17,7 @@
 use std::collections::BTreeMap;
 
 use crumple_shared::mesh::RenderMesh;
-use crumple_shared::scenario::{run_crash, Barrier, CrashConfig, CrashReport};
+use crumple_shared::scenario::{Barrier, CrashConfig, CrashReport};
 use crumple_shared::skin::{SkinParams, SkinWeights, Skinner};
 use crumple_shared::solver::{SimParams, SolverKind};
 use glam::Vec3;
@@ -169,14 +169,7 @@ fn crash(
         barrier,
         ..CrashConfig::default()
     };
-    let report = run_crash(mesh, &cfg)?;
-    let t = scene::run_timed(mesh, &cfg)?;
-    if t.digest != report.state_digest || t.ticks != report.ticks {
-        return Err(LabError::Empty(format!(
-            "timed replica of run_crash diverged ({} vs {} ticks)",
-            t.ticks, report.ticks
-        )));
-    }
+    let (report, t) = scene::run_timed(mesh, &cfg)?;
     let changed = t.changed_ticks as f64 / t.ticks.max(1) as f64;
     Ok((report, t.us_per_tick(), changed))
 }

@@ -11,7 +11,9 @@ use crate::digest::Digest;
 use crate::mesh::RenderMesh;
 use crate::quant::QDisp;
 use crate::solver::{MaterialTable, SimParams};
-use crate::world::{CarId, CarInput, CarModel, Obstacle, Spawn, World, WorldError, WorldParams};
+use crate::world::{
+    CarId, CarInput, CarModel, Obstacle, Spawn, TickStats, World, WorldError, WorldParams,
+};
 
 /// What the car hits.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -99,17 +101,21 @@ const BACK_OFF_S: f32 = 1.0;
 /// Longest settling phase, s.
 const SETTLE_S: f32 = 6.0;
 
-/// Runs a crash scene on a render mesh.
-pub fn run_crash(mesh: &RenderMesh, cfg: &CrashConfig) -> Result<CrashReport, WorldError> {
+/// The car model of a crash scene (control mesh and the scene's materials).
+pub fn crash_model(mesh: &RenderMesh, cfg: &CrashConfig) -> Result<Arc<CarModel>, WorldError> {
     let mut model = CarModel::new(mesh, cfg.control_points, cfg.mass_kg)?;
     model.table = cfg.materials.clone();
-    let model = Arc::new(model);
+    Ok(Arc::new(model))
+}
+
+/// The world of a crash scene: the barrier `gap_m` ahead of the nose and the
+/// car at the origin, facing it at the impact speed.
+pub fn crash_world(model: Arc<CarModel>, cfg: &CrashConfig) -> Result<(World, CarId), WorldError> {
     let mut world = World::new(WorldParams {
         sim: cfg.sim,
         ..WorldParams::default()
     })?;
-    let nose = model.bounds.1.x;
-    let barrier_x = nose + cfg.gap_m;
+    let barrier_x = model.bounds.1.x + cfg.gap_m;
     world.add_obstacle(match cfg.barrier {
         Barrier::Wall => Obstacle::Wall {
             centre: Vec3::new(barrier_x + 0.5, 0.0, 0.0),
@@ -122,15 +128,35 @@ pub fn run_crash(mesh: &RenderMesh, cfg: &CrashConfig) -> Result<CrashReport, Wo
             height: 3.0,
         },
     })?;
-    let speed = cfg.speed_kmh / 3.6;
     let car = world.spawn_car(
-        model.clone(),
+        model,
         Spawn {
             position: Vec3::ZERO,
             yaw: 0.0,
-            speed_m_s: speed,
+            speed_m_s: cfg.speed_kmh / 3.6,
         },
     )?;
+    Ok((world, car))
+}
+
+/// Takes one tick of a world with the given inputs (normally `World::step`).
+pub type Stepper<'a> = dyn FnMut(&mut World, &[(CarId, CarInput)]) -> TickStats + 'a;
+
+/// Runs a crash scene on a render mesh.
+pub fn run_crash(mesh: &RenderMesh, cfg: &CrashConfig) -> Result<CrashReport, WorldError> {
+    run_crash_with(mesh, cfg, &mut |world, inputs| world.step(inputs))
+}
+
+/// [`run_crash`] with every tick taken by `step` (which must call
+/// [`World::step`] with the inputs it is given): lets a caller time or watch
+/// the ticks of exactly the run that is reported.
+pub fn run_crash_with(
+    mesh: &RenderMesh,
+    cfg: &CrashConfig,
+    step: &mut Stepper<'_>,
+) -> Result<CrashReport, WorldError> {
+    let (mut world, car) = crash_world(crash_model(mesh, cfg)?, cfg)?;
+    let speed = cfg.speed_kmh / 3.6;
     let dt = cfg.sim.dt;
     let mut deviation_ok = true;
     let mut finite = true;
@@ -146,12 +172,12 @@ pub fn run_crash(mesh: &RenderMesh, cfg: &CrashConfig) -> Result<CrashReport, Wo
     let mut touched = false;
     let mut last_v = speed;
     for _ in 0..ticks(IMPACT_S) {
-        world.step(&[(car, CarInput::default())]);
+        let stats = step(&mut world, &[(car, CarInput::default())]);
         check(&world)?;
         let v = world.snapshot(car)?.linvel.x;
         peak_decel = peak_decel.max((last_v - v) / dt / 9.81);
         last_v = v;
-        touched |= world.last_stats().contacts > 0;
+        touched |= stats.contacts > 0;
         if touched && v <= 0.0 {
             break;
         }
@@ -162,7 +188,7 @@ pub fn run_crash(mesh: &RenderMesh, cfg: &CrashConfig) -> Result<CrashReport, Wo
         ..CarInput::default()
     };
     for _ in 0..ticks(BACK_OFF_S) {
-        world.step(&[(car, reverse)]);
+        step(&mut world, &[(car, reverse)]);
         check(&world)?;
     }
     let hold = CarInput {
@@ -170,7 +196,7 @@ pub fn run_crash(mesh: &RenderMesh, cfg: &CrashConfig) -> Result<CrashReport, Wo
         ..CarInput::default()
     };
     for _ in 0..ticks(SETTLE_S) {
-        world.step(&[(car, hold)]);
+        step(&mut world, &[(car, hold)]);
         check(&world)?;
         if world.is_asleep(car)? {
             break;
