@@ -71,25 +71,6 @@ pub struct Outcome {
     pub max_energy_ratio: f64,
 }
 
-/// The anchors of the rigid core, as the crate places them: the core and one
-/// point either side along each axis at a quarter of the points' extent.
-fn anchors(rest: &[Vec3], core: Vec3) -> Vec<Vec3> {
-    let (lo, hi) = rest.iter().fold(
-        (Vec3::splat(f32::MAX), Vec3::splat(f32::MIN)),
-        |(lo, hi), p| (lo.min(*p), hi.max(*p)),
-    );
-    let q = (hi - lo) * 0.25;
-    vec![
-        core,
-        core + Vec3::X * q.x,
-        core - Vec3::X * q.x,
-        core + Vec3::Y * q.y,
-        core - Vec3::Y * q.y,
-        core + Vec3::Z * q.z,
-        core - Vec3::Z * q.z,
-    ]
-}
-
 impl MassSpring {
     /// Sets up the car of `model` (its material table already applied) at
     /// speed `speed` m/s, its nose `gap_m` from the wall.
@@ -102,7 +83,7 @@ impl MassSpring {
         let d = Deformable::new(cm, &model.materials, &model.table, &params)
             .map_err(crumple_shared::world::WorldError::from)?;
         let n = cm.len();
-        let anchors = anchors(&cm.rest, cm.core);
+        let anchors = crumple_shared::solver::core_anchors(cm);
         let pos = |i: usize| if i < n { cm.rest[i] } else { anchors[i - n] };
         let springs: Vec<Spring> = d
             .constraints()

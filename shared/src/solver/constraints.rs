@@ -58,14 +58,14 @@ fn mix(a: &Material, b: &Material) -> Material {
 }
 
 /// Number of anchor points of the rigid core.
-pub(super) const ANCHORS: usize = 7;
+pub const ANCHORS: usize = 7;
 
 /// The rigid core's anchor points: its centre and one point on each side of
 /// it along every axis, at a quarter of the control points' extent. Tying
 /// points to a rigid frame rather than to a single centre leaves the shell
 /// no free rotation about the core (a zero-energy mode of point-to-centre
 /// distance constraints).
-pub(super) fn core_anchors(cm: &ControlMesh) -> [glam::Vec3; ANCHORS] {
+pub fn core_anchors(cm: &ControlMesh) -> [glam::Vec3; ANCHORS] {
     use glam::Vec3;
     let (lo, hi) = cm.rest.iter().fold(
         (Vec3::splat(f32::MAX), Vec3::splat(f32::MIN)),

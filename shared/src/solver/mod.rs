@@ -16,7 +16,7 @@ mod deform;
 mod material;
 mod params;
 
-pub use constraints::{Constraint, ConstraintKind};
+pub use constraints::{core_anchors, Constraint, ConstraintKind, ANCHORS};
 pub use deform::{DeformError, Deformable};
 pub use material::{Material, MaterialId, MaterialTable};
 pub use params::{SimParams, SolverKind};
