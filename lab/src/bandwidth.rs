@@ -27,6 +27,17 @@ use crate::output::{f, round, Csv};
 use crate::{car, progress, LabError, RunOptions};
 
 const TICK_HZ: f64 = 60.0;
+
+/// The per-run figures, in the order of the CSV, the JSON `runs` and the
+/// RESULTS.md table.
+pub const RUN_COLUMNS: [&str; 6] = [
+    "cars",
+    "reverse_m",
+    "impacts_per_car_s",
+    "damage_bits_per_car_s",
+    "transform_bits_per_car_s",
+    "keyframe_bits_per_car_s",
+];
 const CONTROL_POINTS: u32 = 60;
 
 /// One server-client pair over the simulated link.
@@ -237,17 +248,16 @@ pub fn run_experiment(opts: &RunOptions) -> Result<Value, LabError> {
     let vertices = car.mesh.positions.len() as f64;
     let all_points_f32 = points * 96.0 * TICK_HZ;
     let full_mesh = vertices * 96.0 * TICK_HZ;
-    let mut csv = Csv::new(&[
-        "cars",
-        "reverse_m",
-        "impacts_per_car_s",
-        "damage_bits_per_car_s",
-        "transform_bits_per_car_s",
-        "keyframe_bits_per_car_s",
-        "baseline_all_points_f32_bits_per_car_s",
-        "baseline_full_mesh_bits_per_car_s",
-        "converged",
-    ]);
+    let header: Vec<&str> = RUN_COLUMNS
+        .iter()
+        .copied()
+        .chain([
+            "baseline_all_points_f32_bits_per_car_s",
+            "baseline_full_mesh_bits_per_car_s",
+            "converged",
+        ])
+        .collect();
+    let mut csv = Csv::new(&header);
     for r in &figures {
         csv.row(&[
             r.cars.to_string(),

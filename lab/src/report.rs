@@ -293,18 +293,7 @@ pub fn write(out: &Path) -> Result<Value, LabError> {
             Some("bandwidth") => {
                 let _ = writeln!(md, "\nPer run (bits per car per second, one receiver; reverse: metres backed off between impacts, none = driving without crashing):\n\n| cars | reverse m | impacts/car/s | damage | transforms | keyframes |\n|---|---|---|---|---|---|");
                 for p in s["runs"].as_array().cloned().unwrap_or_default() {
-                    row(
-                        &mut md,
-                        &[
-                            "cars",
-                            "reverse_m",
-                            "impacts_per_car_s",
-                            "damage_bits_per_car_s",
-                            "transform_bits_per_car_s",
-                            "keyframe_bits_per_car_s",
-                        ]
-                        .map(|k| show(&p[k])),
-                    );
+                    row(&mut md, &bandwidth::RUN_COLUMNS.map(|k| show(&p[k])));
                 }
                 let _ = writeln!(md, "\n![bandwidth]({dir}/bandwidth.svg)");
             }

@@ -15,7 +15,6 @@ use super::constraints::{self, Constraint};
 use super::material::{MaterialId, MaterialTable};
 use super::params::{SimParams, SolverKind};
 use crate::control::ControlMesh;
-use crate::quant::QDisp;
 
 /// Why a deformable could not be set up.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -286,16 +285,6 @@ impl Deformable {
     /// Stops all relative motion (used when a car falls asleep).
     pub fn freeze(&mut self) {
         self.vel.iter_mut().for_each(|v| *v = Vec3::ZERO);
-    }
-
-    /// The quantised displacement of every point from rest: the
-    /// authoritative damage state.
-    pub fn quantised(&self) -> Vec<QDisp> {
-        self.positions()
-            .iter()
-            .zip(&self.rest)
-            .map(|(p, r)| QDisp::from_metres(*p - *r))
-            .collect()
     }
 
     /// Whether every point lies within its deviation bound (plus `tol` m).

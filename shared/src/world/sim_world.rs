@@ -13,7 +13,6 @@ use super::damage::DamageState;
 use super::error::WorldError;
 use super::input::CarInput;
 use super::obstacle::Obstacle;
-use super::step::TickStats;
 use crate::digest::{Digest, Digester};
 use crate::solver::{Deformable, SimParams};
 
@@ -99,7 +98,6 @@ pub struct World {
     pub(super) obstacle_aabbs: Vec<(Vec3, Vec3)>,
     pub(super) obstacle_colliders: Vec<ColliderHandle>,
     pub(super) tick: u64,
-    pub(super) last_stats: TickStats,
 }
 
 impl std::fmt::Debug for World {
@@ -139,7 +137,6 @@ impl World {
             obstacle_aabbs: Vec::new(),
             obstacle_colliders: Vec::new(),
             tick: 0,
-            last_stats: TickStats::default(),
         })
     }
 
@@ -257,11 +254,6 @@ impl World {
     /// The obstacles, in insertion order.
     pub fn obstacles(&self) -> &[Obstacle] {
         &self.obstacles
-    }
-
-    /// What the last tick did.
-    pub fn last_stats(&self) -> &TickStats {
-        &self.last_stats
     }
 
     fn car(&self, id: CarId) -> Result<&Car, WorldError> {

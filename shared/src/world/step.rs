@@ -163,7 +163,6 @@ impl World {
                 car.deform.freeze();
             }
         }
-        self.last_stats = stats;
         stats
     }
 
