@@ -139,11 +139,14 @@ impl World {
         // 8. damage
         self.tick += 1;
         let sim = self.params.sim;
-        for (i, car) in self.cars.iter_mut().enumerate() {
+        let mut deformed = vec![false; self.cars.len()];
+        for &i in islands.iter().flatten() {
+            deformed[i] = true;
+        }
+        for (car, &active) in self.cars.iter_mut().zip(&deformed) {
             if car.asleep {
                 continue;
             }
-            let active = islands.iter().any(|isl| isl.contains(&i));
             if active {
                 let disp: Vec<Vec3> = (car.deform.positions().iter())
                     .zip(car.deform.rest())
