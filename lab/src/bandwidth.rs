@@ -64,7 +64,7 @@ impl Link {
             // convergence below.
             let _ = match t.channel {
                 Channel::Stream => self.server.handle_stream(&t.bytes),
-                Channel::Datagram => self.server.handle_datagram(&t.bytes),
+                Channel::Datagram => self.server.handle_datagram(now_ms, &t.bytes),
             };
         }
         while let Some(e) = self.server.poll_event() {

@@ -208,6 +208,7 @@ pub async fn start_with_limits(
         ref_cars: Arc::new(Vec::new()),
         closes: Vec::new(),
         summary: Summary::default(),
+        epoch: Instant::now(),
     };
     let task = tokio::spawn(state.run(args, endpoint, stop_rx));
     Ok(ServerHandle {
@@ -242,6 +243,8 @@ struct ServerState {
     ref_cars: Arc<Vec<RefCar>>,
     closes: Vec<(u32, DisconnectReason)>,
     summary: Summary,
+    /// The clock sessions are given (milliseconds since this instant).
+    epoch: Instant,
 }
 
 impl ServerState {
@@ -258,13 +261,16 @@ impl ServerState {
         self.publish();
         info!(cars = args.cars, tick_hz = args.tick_hz, "ticking");
         loop {
-            tokio::select! {
-                _ = interval.tick() => {}
+            let due = tokio::select! {
+                due = interval.tick() => due,
                 _ = stop.changed() => break,
-            }
+            };
             let ai_on = args.ai_seconds <= 0.0
                 || (self.arena.world.tick() as f64) < args.ai_seconds * f64::from(args.tick_hz);
-            self.tick(args.tick_hz, ai_on);
+            // Catching up after a stall (the next tick is already due): step
+            // the world but replicate only the newest tick, not the backlog.
+            let behind = tokio::time::Instant::now() >= due + period;
+            self.tick(args.tick_hz, ai_on, !behind);
             if self.metrics.ticks >= metrics_every {
                 self.log_metrics();
             }
@@ -293,7 +299,7 @@ impl ServerState {
     ///    quinn, newest wins; stream bytes through the bounded writer);
     /// 7. close: sessions that closed are flushed and their connections
     ///    closed with the reason code; the reference state is published.
-    fn tick(&mut self, tick_hz: u32, ai_on: bool) {
+    fn tick(&mut self, tick_hz: u32, ai_on: bool, replicate: bool) {
         let t0 = Instant::now();
         let mut mark = t0;
         let mut lap = |m: &mut TickMetrics, i: usize| {
@@ -333,14 +339,18 @@ impl ServerState {
         // 4. world
         let stats = self.arena.world.step(&inputs);
         lap(&mut self.metrics, 3);
-        // 5. replicate
-        for c in self.clients.values_mut() {
-            c.session.on_tick(&self.arena.world);
+        // 5. replicate (skipped while catching up after a stall)
+        if replicate {
+            for c in self.clients.values_mut() {
+                c.session.on_tick(&self.arena.world);
+            }
         }
         lap(&mut self.metrics, 4);
         // 6. transmit
-        for c in self.clients.values_mut() {
-            transmit(c);
+        if replicate {
+            for c in self.clients.values_mut() {
+                transmit(c);
+            }
         }
         lap(&mut self.metrics, 5);
         // 7. close
@@ -383,12 +393,13 @@ impl ServerState {
     }
 
     fn feed(&mut self, id: u32, bytes: &Bytes, channel: Channel) {
+        let now_ms = self.epoch.elapsed().as_millis() as u64;
         let Some(c) = self.clients.get_mut(&id) else {
             return;
         };
         let r = match channel {
             Channel::Stream => c.session.handle_stream(bytes),
-            Channel::Datagram => c.session.handle_datagram(bytes),
+            Channel::Datagram => c.session.handle_datagram(now_ms, bytes),
         };
         if let Err(e) = r {
             if c.session.close_reason() != Some(DisconnectReason::ClientLeft) {

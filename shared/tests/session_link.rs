@@ -9,11 +9,19 @@ use std::sync::Arc;
 
 use crumple_shared::mesh::default_car;
 use crumple_shared::session::sim_link::{Impairment, SimPipe};
-use crumple_shared::session::{Channel, ClientSession, ServerEvent, ServerSession, SessionParams};
+use crumple_shared::session::{
+    Channel, ClientSession, ReplicaSource, ServerEvent, ServerSession, SessionParams,
+};
 use crumple_shared::skin::{SkinParams, SkinWeights, Skinner};
-use crumple_shared::wire::{encode_client, framing::frame, ClientMsg, DisconnectReason, WireInput};
-use crumple_shared::world::{CarId, CarInput, CarModel, Obstacle, Spawn, World, WorldParams};
-use glam::Vec3;
+use crumple_shared::wire::{
+    decode_client, encode_client, framing::frame, ClientMsg, DisconnectReason, WireInput,
+    MAX_CLIENT_FRAME, PROTOCOL_VERSION,
+};
+use crumple_shared::world::{
+    CarId, CarInput, CarModel, CarSnapshot, DamageState, Obstacle, Spawn, World, WorldError,
+    WorldParams,
+};
+use glam::{Quat, Vec3};
 
 const PERFECT: Impairment = Impairment::NONE;
 
@@ -115,7 +123,7 @@ fn run(impair: Impairment, joins: &[u64], ticks: u64) -> Run {
             for t in p.up.deliver(now) {
                 let r = match t.channel {
                     Channel::Stream => p.server.handle_stream(&t.bytes),
-                    Channel::Datagram => p.server.handle_datagram(&t.bytes),
+                    Channel::Datagram => p.server.handle_datagram(now, &t.bytes),
                 };
                 r.unwrap();
             }
@@ -250,7 +258,7 @@ fn accepted() -> (World, ServerSession) {
     let world = scene();
     let mut s = ServerSession::new(0, SessionParams::default());
     s.handle_stream(&frame(&encode_client(&ClientMsg::Hello {
-        protocol: 1,
+        protocol: PROTOCOL_VERSION,
         token: String::new(),
     })))
     .unwrap();
@@ -308,7 +316,7 @@ fn hostile_messages_close_with_a_reason() {
         (
             "hello as datagram",
             encode_client(&ClientMsg::Hello {
-                protocol: 1,
+                protocol: PROTOCOL_VERSION,
                 token: String::new(),
             }),
             DisconnectReason::OutOfOrder,
@@ -316,7 +324,7 @@ fn hostile_messages_close_with_a_reason() {
     ];
     for (what, bytes, reason) in cases {
         let (_, mut s) = accepted();
-        let err = s.handle_datagram(&bytes).unwrap_err();
+        let err = s.handle_datagram(0, &bytes).unwrap_err();
         assert_eq!(err.reason(), reason, "{what}");
         assert_eq!(s.close_reason(), Some(reason), "{what}");
         // The disconnect goes out on the stream; no more datagrams.
@@ -330,8 +338,10 @@ fn hostile_messages_close_with_a_reason() {
     let (_, mut s) = accepted();
     let ok = input(0, 10);
     let mut last = Ok(());
-    for _ in 0..100 {
-        last = s.handle_datagram(&ok);
+    // Far more than the burst at one instant.
+    let burst = SessionParams::default().datagram_burst;
+    for _ in 0..2 * burst {
+        last = s.handle_datagram(0, &ok);
         if last.is_err() {
             break;
         }
@@ -356,7 +366,303 @@ fn hostile_messages_close_with_a_reason() {
     );
     let mut s = ServerSession::new(0, SessionParams::default());
     assert_eq!(
-        s.handle_datagram(&ok).unwrap_err().reason(),
+        s.handle_datagram(0, &ok).unwrap_err().reason(),
         DisconnectReason::OutOfOrder
     );
+}
+
+/// A scripted world for exact timing: cars at rest whose damage changes at
+/// chosen ticks (no physics).
+struct Scripted {
+    tick: u64,
+    models: Vec<Arc<CarModel>>,
+    damage: Vec<DamageState>,
+    disp: Vec<Vec<Vec3>>,
+}
+
+impl Scripted {
+    fn new(cars: usize) -> Self {
+        let model = Arc::new(CarModel::new(&default_car(), 60, 1270.0).unwrap());
+        let n = model.control.rest.len();
+        Self {
+            tick: 0,
+            models: vec![model; cars],
+            damage: vec![DamageState::new(n); cars],
+            disp: vec![vec![Vec3::ZERO; n]; cars],
+        }
+    }
+
+    /// One tick; `push`: `(car, point, metres)` added to a point's displacement.
+    fn step(&mut self, push: &[(usize, usize, Vec3)]) {
+        self.tick += 1;
+        for &(car, point, by) in push {
+            let n = self.disp[car].len();
+            self.disp[car][point % n] += by;
+        }
+        for (d, disp) in self.damage.iter_mut().zip(&self.disp) {
+            d.update(disp, self.tick);
+        }
+    }
+}
+
+impl ReplicaSource for Scripted {
+    fn tick(&self) -> u64 {
+        self.tick
+    }
+    fn car_count(&self) -> usize {
+        self.models.len()
+    }
+    fn model(&self, id: CarId) -> Result<&Arc<CarModel>, WorldError> {
+        self.models
+            .get(id.0 as usize)
+            .ok_or(WorldError::NoSuchCar(id.0))
+    }
+    fn damage(&self, id: CarId) -> Result<&DamageState, WorldError> {
+        self.damage
+            .get(id.0 as usize)
+            .ok_or(WorldError::NoSuchCar(id.0))
+    }
+    fn snapshot(&self, id: CarId) -> Result<CarSnapshot, WorldError> {
+        self.model(id)?;
+        Ok(CarSnapshot {
+            position: Vec3::new(5.0 * id.0 as f32, 0.0, 0.0),
+            rotation: Quat::IDENTITY,
+            linvel: Vec3::ZERO,
+            angvel: Vec3::ZERO,
+            at_rest: true,
+        })
+    }
+}
+
+/// Worst round trip of [`Impairment::NONE`]'s delay (20 ms plus up to 10 ms
+/// of jitter each way).
+const RTT_MS: u64 = 2 * 30;
+
+/// Impacts on two resting cars every `rest_s` seconds (each a dent that
+/// moves for 6 ticks); returns, per impact, the virtual ms from the dent's
+/// last change until the client held it (or `u64::MAX`).
+fn dent_latencies(impair: Impairment, rest_s: u64, impacts: u64) -> Vec<u64> {
+    let mut world = Scripted::new(2);
+    let mut server = ServerSession::new(0, SessionParams::default());
+    let mut client = ClientSession::new("t".into());
+    let mut down = SimPipe::new(impair, 1);
+    let mut up = SimPipe::new(impair, 2);
+    let rest_ticks = rest_s * 1000 / TICK_MS;
+    let first = 30;
+    let ticks = first + impacts * rest_ticks + 120;
+    // (car, tick of the dent's last change, digest then)
+    let mut dents: Vec<(u32, u64, u64)> = Vec::new();
+    let mut held: Vec<u64> = Vec::new();
+    for tick in 0..ticks {
+        let now = tick * TICK_MS;
+        for t in up.deliver(now) {
+            match t.channel {
+                Channel::Stream => server.handle_stream(&t.bytes).unwrap(),
+                Channel::Datagram => server.handle_datagram(now, &t.bytes).unwrap(),
+            }
+        }
+        while let Some(e) = server.poll_event() {
+            if let ServerEvent::Hello { .. } = e {
+                server.accept(None, &world);
+            }
+        }
+        let k = tick
+            .checked_sub(first)
+            .map(|t| (t / rest_ticks, t % rest_ticks));
+        let mut push = Vec::new();
+        if let Some((impact, phase)) = k {
+            if impact < impacts && phase < 6 {
+                let car = (impact % 2) as usize;
+                for p in 0..4 {
+                    push.push((car, impact as usize * 7 + p, Vec3::new(-0.004, 0.001, 0.0)));
+                }
+                if phase == 5 {
+                    dents.push((car as u32, tick + 1, 0));
+                }
+            }
+        }
+        world.step(&push);
+        if let Some(d) = dents.last_mut() {
+            if d.1 == world.tick {
+                d.2 = world.damage[d.0 as usize].digest().0;
+                held.push(u64::MAX);
+            }
+        }
+        server.on_tick(&world);
+        while let Some(t) = server.poll_transmit(1200) {
+            down.send(now, t);
+        }
+        for t in down.deliver(now) {
+            match t.channel {
+                Channel::Stream => client.handle_stream(&t.bytes).unwrap(),
+                Channel::Datagram => client.handle_datagram(&t.bytes).unwrap(),
+            }
+        }
+        while client.poll_event().is_some() {}
+        for (i, &(car, at, digest)) in dents.iter().enumerate() {
+            let mirror = &client.cars()[&car];
+            if held[i] == u64::MAX && mirror.tick.is_some_and(|t| t >= at) {
+                assert_eq!(mirror.checks_failed, 0);
+                let latest = dents
+                    .iter()
+                    .rev()
+                    .find(|d| d.0 == car && d.1 <= mirror.tick.unwrap_or(0));
+                if latest.map(|d| d.1) == Some(at) {
+                    assert_eq!(
+                        mirror.digest.0, digest,
+                        "car {car}: wrong state for the dent at {at}"
+                    );
+                }
+                // The dent's last change was stepped in loop tick `at - 1`.
+                held[i] = now.saturating_sub((at - 1) * TICK_MS);
+            }
+        }
+        while let Some(t) = client.poll_transmit(1200) {
+            up.send(now, t);
+        }
+    }
+    assert_eq!(held.len() as u64, impacts);
+    held
+}
+
+/// Deliver 1 of issue 8: after a rest longer than the ack window, the next
+/// dent still reaches the client within a delta interval and a round trip
+/// (today's code moved the baseline silently and the client waited ~10 s).
+#[test]
+fn a_dent_after_a_long_rest_arrives_within_a_delta_interval_and_a_round_trip() {
+    let interval = u64::from(SessionParams::default().damage_every_ticks) * TICK_MS;
+    // + one tick: the link is polled once per tick.
+    let bound = interval + RTT_MS + TICK_MS;
+    for rest_s in [5, 11, 30] {
+        let lat = dent_latencies(PERFECT, rest_s, 4);
+        println!("perfect link, rest {rest_s} s: dent latencies {lat:?} ms (bound {bound})");
+        assert!(
+            lat.iter().all(|&l| l <= bound),
+            "rest {rest_s} s: {lat:?} ms > {bound}"
+        );
+    }
+    for (rest_s, seed) in [(5, 11), (11, 12), (30, 13)] {
+        let impair = lossy(0.2, 0.0, 0.0, seed);
+        let mut lat = dent_latencies(impair, rest_s, 6);
+        println!("20 % loss seed {seed}, rest {rest_s} s: dent latencies {lat:?} ms");
+        lat.sort_unstable();
+        // A lost delta is repeated one interval later: the median dent
+        // meets the perfect-link bound, the worst four more intervals.
+        assert!(
+            lat[lat.len() / 2] <= bound,
+            "seed {seed} rest {rest_s}: {lat:?}"
+        );
+        assert!(
+            lat.iter().all(|&l| l <= bound + 4 * interval),
+            "seed {seed} rest {rest_s}: {lat:?}"
+        );
+    }
+}
+
+/// Deliver 5 of issue 8: the server's tick loop stops for 2 s while the
+/// client keeps sending input; then the server handles everything that
+/// arrived at once and catches up on the missed ticks back to back. Nobody
+/// is kicked as flooding, the catch-up sends only the newest state, the
+/// client answers with coalesced acks, and it still converges.
+#[test]
+fn a_two_second_server_pause_kicks_nobody_and_sends_no_backlog() {
+    let mut world = Scripted::new(3);
+    let mut server = ServerSession::new(0, SessionParams::default());
+    let mut client = ClientSession::new("t".into());
+    let mut down = SimPipe::new(PERFECT, 1);
+    let mut up = SimPipe::new(PERFECT, 2);
+    let pause = 200..200 + 2000 / TICK_MS;
+    let throttle = CarInput {
+        throttle: 0.5,
+        ..CarInput::default()
+    };
+    let mut catch_up_datagrams = 0;
+    let mut acks_after_pause = 0;
+    for tick in 0..500u64 {
+        let now = tick * TICK_MS;
+        // The client keeps going.
+        for t in down.deliver(now) {
+            match t.channel {
+                Channel::Stream => client.handle_stream(&t.bytes).unwrap(),
+                Channel::Datagram => client.handle_datagram(&t.bytes).unwrap(),
+            }
+        }
+        while client.poll_event().is_some() {}
+        if client.car().is_some() {
+            client.set_input(throttle);
+        }
+        while let Some(t) = client.poll_transmit(1200) {
+            let ack = t.channel == Channel::Datagram
+                && matches!(
+                    decode_client(&t.bytes, MAX_CLIENT_FRAME),
+                    Ok(ClientMsg::Ack { .. })
+                );
+            if tick >= pause.end && tick < pause.end + 10 && ack {
+                acks_after_pause += 1;
+            }
+            up.send(now, t);
+        }
+        if pause.contains(&tick) {
+            continue;
+        }
+        // The server: everything that arrived, then the ticks it owes.
+        for t in up.deliver(now) {
+            let r = match t.channel {
+                Channel::Stream => server.handle_stream(&t.bytes),
+                Channel::Datagram => server.handle_datagram(now, &t.bytes),
+            };
+            assert!(r.is_ok(), "tick {tick}: {r:?}");
+        }
+        while let Some(e) = server.poll_event() {
+            if let ServerEvent::Hello { .. } = e {
+                server.accept(Some(CarId(0)), &world);
+            }
+        }
+        let owed = if tick == pause.end {
+            pause.end - pause.start + 1
+        } else {
+            1
+        };
+        for k in 0..owed {
+            // Dents keep happening, also during the missed ticks.
+            let dent = world.tick % 40 < 4;
+            let push: Vec<_> = (0..3)
+                .filter(|_| dent)
+                .map(|c| (c, (world.tick / 40) as usize, Vec3::new(0.0, -0.003, 0.0)))
+                .collect();
+            world.step(&push);
+            server.on_tick(&world);
+            if k + 1 < owed {
+                continue; // the driver transmits after the catch-up
+            }
+        }
+        let mut sent = 0;
+        while let Some(t) = server.poll_transmit(1200) {
+            sent += usize::from(t.channel == Channel::Datagram);
+            down.send(now, t);
+        }
+        if tick == pause.end {
+            catch_up_datagrams = sent;
+        }
+    }
+    assert_eq!(server.close_reason(), None, "the client was kicked");
+    assert!(server.is_active());
+    println!(
+        "catch-up datagrams {catch_up_datagrams}, ack datagrams right after {acks_after_pause}"
+    );
+    assert!(
+        catch_up_datagrams <= 2,
+        "catch-up burst of {catch_up_datagrams} datagrams"
+    );
+    assert!(
+        acks_after_pause <= 10,
+        "{acks_after_pause} acks in 10 ticks"
+    );
+    for (&car, mirror) in client.cars() {
+        assert_eq!(
+            mirror.digest,
+            world.damage[car as usize].digest(),
+            "car {car}"
+        );
+    }
 }

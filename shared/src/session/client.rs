@@ -77,6 +77,14 @@ pub struct ClientSession {
     stream_in: FrameDecoder,
     out_stream: VecDeque<Vec<u8>>,
     acks: BTreeMap<u32, u64>,
+    /// Damage rounds received (a damage datagram of a newer tick, or a
+    /// keyframe) and the round the last ack message answered: one ack
+    /// message per round at most, carrying every car.
+    rx_round: u64,
+    acked_round: u64,
+    /// Ack datagrams of the current round still to send.
+    ack_round_open: bool,
+    newest_damage_tick: u64,
     input: Option<WireInput>,
     seq: u32,
     events: VecDeque<ClientEvent>,
@@ -100,6 +108,10 @@ impl ClientSession {
             stream_in: FrameDecoder::new(MAX_SERVER_FRAME),
             out_stream: VecDeque::from([hello]),
             acks: BTreeMap::new(),
+            rx_round: 0,
+            acked_round: 0,
+            ack_round_open: false,
+            newest_damage_tick: 0,
             input: None,
             seq: 0,
             events: VecDeque::new(),
@@ -155,8 +167,9 @@ impl ClientSession {
         self.events.pop_front()
     }
 
-    /// The next bytes to send: stream first, then one ack datagram, then one
-    /// input datagram.
+    /// The next bytes to send: stream first, then the acks (one message per
+    /// damage tick received at most, carrying every car; more only if they
+    /// do not fit one datagram), then one input datagram.
     pub fn poll_transmit(&mut self, max_datagram: usize) -> Option<Transmit> {
         if let Some(bytes) = self.out_stream.pop_front() {
             return Some(Transmit {
@@ -164,7 +177,11 @@ impl ClientSession {
                 bytes,
             });
         }
-        if !self.acks.is_empty() {
+        if !self.ack_round_open && self.rx_round > self.acked_round && !self.acks.is_empty() {
+            self.acked_round = self.rx_round;
+            self.ack_round_open = true;
+        }
+        if self.ack_round_open {
             let per_datagram = (max_datagram.saturating_sub(8) / 14).max(1);
             let cars: Vec<(u32, u64)> = self
                 .acks
@@ -175,6 +192,7 @@ impl ClientSession {
             for (c, _) in &cars {
                 self.acks.remove(c);
             }
+            self.ack_round_open = !self.acks.is_empty();
             return Some(self.datagram(&ClientMsg::Ack { cars }));
         }
         if let (Some(input), Some(car), true) = (self.input.take(), self.car, self.welcomed) {
@@ -251,6 +269,7 @@ impl ClientSession {
                 }
                 ServerMsg::Keyframe { tick, cars } => {
                     self.stats.keyframe_bytes += f.len() as u64;
+                    self.rx_round += 1;
                     for k in cars {
                         let Some(c) = self.cars.get_mut(&k.car) else {
                             return Err(SessionError::Protocol(DisconnectReason::Malformed));
@@ -289,6 +308,10 @@ impl ClientSession {
         match msg {
             ServerMsg::Damage { tick, cars } => {
                 self.stats.damage_bytes += bytes.len() as u64;
+                if tick > self.newest_damage_tick {
+                    self.newest_damage_tick = tick;
+                    self.rx_round += 1;
+                }
                 for d in cars {
                     let Some(c) = self.cars.get_mut(&d.car) else {
                         // A car whose spawn is still on its way on the stream.

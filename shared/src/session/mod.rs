@@ -20,11 +20,14 @@
 //! that [`ServerEvent::Hello`] carries), timers.
 
 mod client;
+mod rate;
 mod server;
 pub mod sim_link;
+mod source;
 
 pub use client::{ClientEvent, ClientSession, MirrorCar};
 pub use server::{ServerEvent, ServerSession};
+pub use source::ReplicaSource;
 
 use crate::wire::{DisconnectReason, WireError};
 
@@ -51,8 +54,12 @@ pub struct Transmit {
 pub struct SessionParams {
     /// Server ticks per second (told to the client).
     pub tick_hz: u16,
-    /// Most datagrams a client may send between two ticks.
-    pub max_datagrams_per_tick: u32,
+    /// Datagrams a second a client may send on average (token bucket).
+    pub datagram_rate_hz: u32,
+    /// Datagrams a client may send at once (the bucket's size): a
+    /// transport that delivers seconds of datagrams together after a stall
+    /// is not a flood.
+    pub datagram_burst: u32,
     /// A baseline older than this many ticks is replaced by a keyframe.
     pub keyframe_after_ticks: u64,
     /// Ticks a car's at-rest transform is repeated before it is no longer sent.
@@ -72,7 +79,8 @@ impl Default for SessionParams {
     fn default() -> Self {
         Self {
             tick_hz: 60,
-            max_datagrams_per_tick: 64,
+            datagram_rate_hz: 240,
+            datagram_burst: 480,
             keyframe_after_ticks: 600,
             rest_repeats: 8,
             damage_every_ticks: 3,

@@ -3,6 +3,8 @@
 use std::collections::VecDeque;
 use std::sync::Arc;
 
+use super::rate::TokenBucket;
+use super::source::ReplicaSource;
 use super::{Channel, SessionError, SessionParams, SessionStats, Transmit};
 use crate::wire::framing::{frame, FrameDecoder};
 use crate::wire::transform::{pack_all, QTransform};
@@ -10,7 +12,7 @@ use crate::wire::{
     decode_client, encode_server, CarDamage, ClientMsg, DisconnectReason, KeyframeCar, ModelInfo,
     ServerMsg, MAX_CLIENT_FRAME, PROTOCOL_VERSION,
 };
-use crate::world::{CarId, CarInput, CarModel, World};
+use crate::world::{CarId, CarInput, CarModel};
 
 /// Datagram size assumed until the driver tells the real one.
 const DEFAULT_DATAGRAM: usize = 1200;
@@ -67,7 +69,7 @@ pub struct ServerSession {
     models: Vec<Arc<CarModel>>,
     cars: Vec<CarState>,
     last_input: Option<u32>,
-    datagrams_in: u32,
+    datagrams_in: TokenBucket,
     max_datagram: usize,
     tick: u64,
     stats: SessionStats,
@@ -88,7 +90,7 @@ impl ServerSession {
             models: Vec::new(),
             cars: Vec::new(),
             last_input: None,
-            datagrams_in: 0,
+            datagrams_in: TokenBucket::new(params.datagram_rate_hz, params.datagram_burst),
             max_datagram: DEFAULT_DATAGRAM,
             tick: 0,
             stats: SessionStats::default(),
@@ -171,13 +173,13 @@ impl ServerSession {
         Ok(())
     }
 
-    /// One datagram from the client.
-    pub fn handle_datagram(&mut self, bytes: &[u8]) -> Result<(), SessionError> {
+    /// One datagram from the client, received at `now_ms` (any clock the
+    /// driver likes, in milliseconds; it rate-limits the client).
+    pub fn handle_datagram(&mut self, now_ms: u64, bytes: &[u8]) -> Result<(), SessionError> {
         if let Phase::Closed(r) = self.phase {
             return Err(SessionError::Closed(r));
         }
-        self.datagrams_in += 1;
-        if self.datagrams_in > self.params.max_datagrams_per_tick {
+        if !self.datagrams_in.take(now_ms) {
             return self.fail(SessionError::Protocol(DisconnectReason::Flooding));
         }
         let msg = match decode_client(bytes, MAX_CLIENT_FRAME) {
@@ -239,7 +241,7 @@ impl ServerSession {
 
     /// Accepts the client after its hello; it drives `car` (or only watches).
     /// Queues the welcome, every model and car, and a keyframe of all damage.
-    pub fn accept(&mut self, car: Option<CarId>, world: &World) {
+    pub fn accept(&mut self, car: Option<CarId>, world: &dyn ReplicaSource) {
         if self.phase != Phase::AwaitAccept {
             return;
         }
@@ -263,11 +265,14 @@ impl ServerSession {
     }
 
     /// After every world tick: spawns, keyframes, damage deltas, transforms.
-    pub fn on_tick(&mut self, world: &World) {
-        self.datagrams_in = 0;
+    /// Datagrams of earlier ticks not yet sent are dropped: deltas carry
+    /// every change since the baseline and transforms are newest-wins, so a
+    /// driver catching up after a stall sends the newest state, not a backlog.
+    pub fn on_tick(&mut self, world: &dyn ReplicaSource) {
         if self.phase != Phase::Active {
             return;
         }
+        self.out_datagrams.clear();
         self.tick = world.tick();
         self.sync_cars(world);
         if world.tick() % u64::from(self.params.damage_every_ticks.max(1)) == 0 {
@@ -309,7 +314,7 @@ impl ServerSession {
     }
 
     /// Tells the client about cars (and their models) it has not seen.
-    fn sync_cars(&mut self, world: &World) {
+    fn sync_cars(&mut self, world: &dyn ReplicaSource) {
         for i in self.cars.len()..world.car_count() {
             let id = CarId(i as u32);
             let Ok(model) = world.model(id) else { continue };
@@ -338,33 +343,32 @@ impl ServerSession {
         }
     }
 
-    /// Keyframes for cars that need one (new, or baseline too old).
-    fn send_keyframes(&mut self, world: &World) {
+    /// Keyframes for cars that need one: new to the client, or with a change
+    /// the client has not acknowledged for longer than the ack window. A
+    /// baseline moves only with an ack or a keyframe that carries it, never
+    /// silently: a car unchanged since its baseline keeps it, however old.
+    fn send_keyframes(&mut self, world: &dyn ReplicaSource) {
         let tick = world.tick();
         let mut cars = Vec::new();
         for (i, state) in self.cars.iter_mut().enumerate() {
-            let stale = state
-                .base
-                .is_none_or(|b| tick.saturating_sub(b) > self.params.keyframe_after_ticks);
-            if !stale {
-                continue;
-            }
             let Ok(damage) = world.damage(CarId(i as u32)) else {
                 continue;
             };
-            // A car with changes since a stale base gets the keyframe; one
-            // that has not changed since is already held by the client.
-            let changed = state
-                .base
-                .is_none_or(|b| damage.changed_since(b).next().is_some());
-            state.base = Some(tick);
-            if changed {
-                cars.push(KeyframeCar {
-                    car: i as u32,
-                    points: damage.points().to_vec(),
-                    digest: damage.digest(),
-                });
+            let needs = match state.base {
+                None => true,
+                Some(b) => damage.oldest_change_after(b).is_some_and(|first| {
+                    tick.saturating_sub(first) > self.params.keyframe_after_ticks
+                }),
+            };
+            if !needs {
+                continue;
             }
+            state.base = Some(tick);
+            cars.push(KeyframeCar {
+                car: i as u32,
+                points: damage.points().to_vec(),
+                digest: damage.digest(),
+            });
         }
         if !cars.is_empty() {
             self.queue_stream(&ServerMsg::Keyframe { tick, cars }, StreamKind::Keyframe);
@@ -372,7 +376,7 @@ impl ServerSession {
     }
 
     /// Damage deltas against each car's baseline, packed into datagrams.
-    fn send_damage(&mut self, world: &World) {
+    fn send_damage(&mut self, world: &dyn ReplicaSource) {
         let tick = world.tick();
         let budget = self.max_datagram.saturating_sub(DATAGRAM_OVERHEAD);
         let mut batch: Vec<CarDamage> = Vec::new();
@@ -391,9 +395,12 @@ impl ServerSession {
             if points.is_empty() {
                 continue;
             }
+            // On the wire the baseline is the newest change at or before the
+            // acknowledged tick: any state the client holds from there on is
+            // the same, so a delta applies to it.
             let entry = CarDamage {
                 car: i as u32,
-                base,
+                base: damage.newest_change_at_or_before(base),
                 points,
                 digest: damage.digest(),
             };
@@ -424,7 +431,7 @@ impl ServerSession {
 
     /// Transforms of the cars that move (and, a few times, of those that
     /// just came to rest).
-    fn send_transforms(&mut self, world: &World) {
+    fn send_transforms(&mut self, world: &dyn ReplicaSource) {
         let tick = world.tick();
         let n = self.cars.len();
         let per_datagram = (self

@@ -9,6 +9,14 @@ use crate::quant::{QDisp, DISP_QUANTUM_M};
 /// Dead band of the quantisation, in quanta (0.5 would be plain rounding).
 pub(crate) const HYSTERESIS_Q: f32 = 0.75;
 
+/// A point whose float displacement stays within this many quanta of where
+/// it settled is still (it jitters, it does not move).
+pub(crate) const SETTLE_BAND_Q: f32 = 1.0;
+
+/// Ticks a point must stay still before its quantised value freezes: from
+/// then on it changes only once the point moves out of its settle band.
+pub(crate) const SETTLE_TICKS: u16 = 30;
+
 /// Quantised damage of one car (DESIGN rule 3: this, not the float state, is
 /// the truth that goes on the wire and that meshes are rebuilt from).
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -16,6 +24,10 @@ pub struct DamageState {
     points: Vec<QDisp>,
     changed_at: Vec<u64>,
     digest: Digest,
+    /// Per point: the float displacement where it last came to rest.
+    anchor: Vec<[u32; 3]>,
+    /// Per point: ticks it has stayed within [`SETTLE_BAND_Q`] of `anchor`.
+    still: Vec<u16>,
 }
 
 impl DamageState {
@@ -27,6 +39,8 @@ impl DamageState {
             points,
             changed_at: vec![0; n],
             digest,
+            anchor: vec![[0; 3]; n],
+            still: vec![0; n],
         }
     }
 
@@ -34,16 +48,28 @@ impl DamageState {
     /// changed. A point's quantised value moves only once the float value is
     /// [`HYSTERESIS_Q`] quanta away from it on some axis (then it is
     /// re-quantised): sub-quantum jitter of a car pressed against a wall
-    /// costs no bandwidth, and a settled car's state stops changing.
+    /// costs no bandwidth. Settle-then-freeze: a point that stays within
+    /// [`SETTLE_BAND_Q`] quanta of where it came to rest for
+    /// [`SETTLE_TICKS`] ticks freezes and stops changing until it moves out
+    /// of that band, so a car at rest stops changing its state even when it
+    /// jitters across a rounding boundary.
     pub fn update(&mut self, displacements: &[Vec3], tick: u64) -> u32 {
         let mut changed = 0;
         let band = HYSTERESIS_Q * DISP_QUANTUM_M;
-        for ((old, at), d) in self
-            .points
-            .iter_mut()
-            .zip(&mut self.changed_at)
-            .zip(displacements)
-        {
+        let settle = SETTLE_BAND_Q * DISP_QUANTUM_M;
+        let points = self.points.iter_mut().zip(&mut self.changed_at);
+        let rest = self.anchor.iter_mut().zip(&mut self.still);
+        for (((old, at), (anchor, still)), d) in points.zip(rest).zip(displacements) {
+            let a = Vec3::from_array(anchor.map(f32::from_bits));
+            if (*d - a).abs().max_element() > settle || !d.is_finite() {
+                *anchor = d.to_array().map(f32::to_bits);
+                *still = 0;
+            } else {
+                *still = still.saturating_add(1);
+            }
+            if *still >= SETTLE_TICKS {
+                continue;
+            }
             let off = (*d - old.to_metres()).abs();
             if off.max_element() < band {
                 continue;
@@ -76,6 +102,29 @@ impl DamageState {
             .map(|(i, (q, _))| (i as u32, *q))
     }
 
+    /// The tick of the oldest change after `tick`, if any point changed since.
+    pub fn oldest_change_after(&self, tick: u64) -> Option<u64> {
+        self.changed_at
+            .iter()
+            .copied()
+            .filter(|&at| at > tick)
+            .min()
+    }
+
+    /// The tick of the newest change at or before `tick` (0: none): the
+    /// state at `tick` is the state at every tick from this one to `tick`.
+    pub fn newest_change_at_or_before(&self, tick: u64) -> u64 {
+        (self.changed_at.iter().copied())
+            .filter(|&at| at <= tick)
+            .max()
+            .unwrap_or(0)
+    }
+
+    /// The tick of the newest change of any point (0: never changed).
+    pub fn last_changed(&self) -> u64 {
+        self.changed_at.iter().copied().max().unwrap_or(0)
+    }
+
     /// Digest of the quantised state (independent of when points changed).
     pub fn digest(&self) -> Digest {
         self.digest
@@ -92,4 +141,58 @@ pub fn digest_points(points: &[QDisp]) -> Digest {
         }
     }
     d.finish()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A point jittering by 0.9 quanta across a rounding boundary (a car
+    /// pressed against another, never asleep).
+    fn jitter(tick: u64) -> Vec3 {
+        let q = DISP_QUANTUM_M;
+        let base = Vec3::new(10.4 * q, -3.0 * q, 0.2 * q);
+        if tick % 2 == 0 {
+            base
+        } else {
+            base + Vec3::new(0.9 * q, 0.0, -0.85 * q)
+        }
+    }
+
+    #[test]
+    fn sub_quantum_jitter_stops_changing_the_state_within_settle_ticks() {
+        let mut d = DamageState::new(2);
+        let mut last_change = 0;
+        for tick in 1..=600 {
+            let disp = [jitter(tick), Vec3::new(0.02, 0.0, 0.0)];
+            if d.update(&disp, tick) > 0 {
+                last_change = tick;
+            }
+        }
+        assert!(
+            last_change <= u64::from(SETTLE_TICKS) + 1,
+            "still changing at tick {last_change}"
+        );
+        // The settled value is within the settle band of the float value.
+        let off = (jitter(600) - d.points()[0].to_metres())
+            .abs()
+            .max_element();
+        assert!(
+            off <= (SETTLE_BAND_Q + HYSTERESIS_Q) * DISP_QUANTUM_M,
+            "{off}"
+        );
+        assert_eq!(d.points()[1], QDisp::from_metres(Vec3::new(0.02, 0.0, 0.0)));
+    }
+
+    #[test]
+    fn a_frozen_point_that_moves_again_is_requantised_at_once() {
+        let mut d = DamageState::new(1);
+        for tick in 1..=100 {
+            d.update(&[jitter(tick)], tick);
+        }
+        let dent = jitter(100) + Vec3::new(0.0, -0.01, 0.0);
+        assert_eq!(d.update(&[dent], 101), 1);
+        assert_eq!(d.points()[0], QDisp::from_metres(dent));
+        assert_eq!(d.changed_since(100).count(), 1);
+    }
 }
