@@ -10,11 +10,13 @@
 //! rendering, no prediction or interpolation.
 
 pub mod bot;
+pub mod expect;
 pub mod impair;
 pub mod mirror;
 pub mod swarm;
 pub mod tls;
 
 pub use bot::{client_endpoint, connect, BotReport, ClientError};
+pub use expect::{ExpectError, Expected};
 pub use swarm::{run_swarm, SwarmConfig, SwarmReport};
 pub use tls::Pin;

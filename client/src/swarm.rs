@@ -56,8 +56,10 @@ pub struct BitsPerCarSecond {
 pub struct SwarmReport {
     /// Per bot.
     pub bots: Vec<BotReport>,
-    /// Every bot ended without error or failed check and holds, for every
-    /// car, the same state digest and mesh digest as all others.
+    /// Every bot was welcomed, saw cars, was not closed by the server, ended
+    /// without error or failed check and holds, for every car, the same
+    /// state digest and mesh digest as all others (and as the server's, with
+    /// `--expect`).
     pub all_converged: bool,
     /// Cars seen (the most any bot saw).
     pub cars: u64,
@@ -107,12 +109,18 @@ pub async fn run_swarm(cfg: SwarmConfig) -> Result<SwarmReport, ImpairError> {
     }
     let _ = ctl_tx.send(BotCtl::Finish);
     let mut bots = Vec::new();
-    for t in tasks {
-        if let Ok(r) = t.await {
-            bots.push(r);
+    let mut panicked = Vec::new();
+    for (i, t) in tasks.into_iter().enumerate() {
+        match t.await {
+            Ok(r) => bots.push(r),
+            Err(e) => panicked.push(format!("bot {i}: task failed: {e}")),
         }
     }
     let mut report = summarise(bots, cfg.seconds);
+    if !panicked.is_empty() {
+        report.all_converged = false;
+        report.problems.extend(panicked);
+    }
     report.relay = relay.as_ref().map(Relay::stats);
     Ok(report)
 }
@@ -135,7 +143,18 @@ pub fn summarise(bots: Vec<BotReport>, seconds: f64) -> SwarmReport {
                 b.name, b.digest_checks_failed
             ));
         }
-        if b.cars_seen != cars {
+        if b.client.is_none() {
+            problems.push(format!(
+                "{}: never welcomed (refused or no handshake)",
+                b.name
+            ));
+        }
+        if let Some(c) = &b.closed {
+            problems.push(format!("{}: closed by the server: {c}", b.name));
+        }
+        if b.cars_seen == 0 {
+            problems.push(format!("{}: saw no car", b.name));
+        } else if b.cars_seen != cars {
             problems.push(format!("{}: saw {} of {cars} cars", b.name, b.cars_seen));
         }
         for (car, (_tick, digest)) in &b.final_state {

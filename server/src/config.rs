@@ -53,9 +53,52 @@ pub struct ServerArgs {
     /// tests and measurements at rest.
     #[arg(long, env = "CRUMPLE_AI_SECONDS", default_value_t = 0.0)]
     pub ai_seconds: f64,
+    /// AI duty cycle `DRIVE_S,REST_S`: the built-in AI drives DRIVE_S
+    /// seconds, then brakes and rests REST_S seconds, repeating (long rests
+    /// and re-hits on demand; within `--ai-seconds` when both are given).
+    #[arg(long, env = "CRUMPLE_AI_DUTY", value_parser = parse_duty)]
+    pub ai_duty: Option<AiDuty>,
     /// Seconds between metrics log lines.
     #[arg(long, env = "CRUMPLE_METRICS_EVERY_S", default_value_t = 10)]
     pub metrics_every_s: u32,
+}
+
+/// The AI's duty cycle (`--ai-duty`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct AiDuty {
+    /// Seconds of driving per cycle.
+    pub drive_s: f64,
+    /// Seconds of rest per cycle.
+    pub rest_s: f64,
+}
+
+impl AiDuty {
+    /// Whether the AI drives at `t_s` seconds into the run.
+    pub fn drives_at(&self, t_s: f64) -> bool {
+        t_s.rem_euclid(self.drive_s + self.rest_s) < self.drive_s
+    }
+}
+
+fn parse_duty(s: &str) -> Result<AiDuty, String> {
+    let (d, r) = s
+        .split_once(',')
+        .ok_or_else(|| format!("{s:?}: expected DRIVE_S,REST_S"))?;
+    let num = |v: &str| -> Result<f64, String> {
+        let x: f64 = v.trim().parse().map_err(|e| format!("{v:?}: {e}"))?;
+        if x.is_finite() && x >= 0.0 {
+            Ok(x)
+        } else {
+            Err(format!("{v:?}: not a finite number of seconds >= 0"))
+        }
+    };
+    let duty = AiDuty {
+        drive_s: num(d)?,
+        rest_s: num(r)?,
+    };
+    if duty.drive_s + duty.rest_s <= 0.0 {
+        return Err("the cycle must be longer than 0 s".into());
+    }
+    Ok(duty)
 }
 
 impl ServerArgs {
@@ -111,6 +154,15 @@ mod tests {
     }
 
     #[test]
+    fn ai_duty_cycles() {
+        let a = ServerArgs::try_parse_from(["crumple-server", "--ai-duty", "3,12"]).unwrap();
+        let d = a.ai_duty.unwrap();
+        assert_eq!((d.drive_s, d.rest_s), (3.0, 12.0));
+        assert!(d.drives_at(0.0) && d.drives_at(2.9) && !d.drives_at(3.0));
+        assert!(!d.drives_at(14.9) && d.drives_at(15.0) && d.drives_at(17.5));
+    }
+
+    #[test]
     fn cli_rejects_bad_values() {
         for bad in [
             &["crumple-server", "--tick-hz", "0"][..],
@@ -118,6 +170,10 @@ mod tests {
             &["crumple-server", "--cars", "0"],
             &["crumple-server", "--bind", "nowhere"],
             &["crumple-server", "--cert", "c.pem"],
+            &["crumple-server", "--ai-duty", "3"],
+            &["crumple-server", "--ai-duty", "3,-1"],
+            &["crumple-server", "--ai-duty", "inf,1"],
+            &["crumple-server", "--ai-duty", "0,0"],
         ] {
             assert!(ServerArgs::try_parse_from(bad).is_err(), "{bad:?}");
         }

@@ -12,8 +12,10 @@ pub mod arena;
 pub mod limits;
 pub mod net;
 pub mod server;
+pub mod stopped;
 
 pub use config::ServerArgs;
 pub use server::{start, start_with_limits, RefCar, Reference, ServerError, ServerHandle};
+pub use stopped::{Stopped, StoppedCar};
 pub mod config;
 pub mod tls;

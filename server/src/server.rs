@@ -28,6 +28,7 @@ use crate::arena::{Arena, Driver};
 use crate::config::ServerArgs;
 use crate::limits::Limits;
 use crate::net::{self, NetEvent, StreamWriter};
+use crate::stopped::Stopped;
 use crate::tls::{ServerIdentity, TlsError};
 
 /// Why the server could not start.
@@ -73,6 +74,9 @@ pub struct Reference {
     pub closes: Arc<Vec<(u32, DisconnectReason)>>,
 }
 
+/// Longest time the tick loop goes without replicating while it catches up.
+const MAX_SKIP: Duration = Duration::from_millis(100);
+
 /// Per-phase cost of the tick loop since the last metrics line.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct TickMetrics {
@@ -104,6 +108,8 @@ pub struct Summary {
     pub ticks: u64,
     /// Connections that said hello.
     pub clients_seen: u64,
+    /// The final state (what the server prints when it stops).
+    pub stopped: Stopped,
 }
 
 /// A running server.
@@ -260,17 +266,24 @@ impl ServerState {
         let metrics_every = u64::from(args.metrics_every_s.max(1)) * u64::from(args.tick_hz);
         self.publish();
         info!(cars = args.cars, tick_hz = args.tick_hz, "ticking");
+        let mut last_replicated = tokio::time::Instant::now();
         loop {
             let due = tokio::select! {
                 due = interval.tick() => due,
                 _ = stop.changed() => break,
             };
-            let ai_on = args.ai_seconds <= 0.0
-                || (self.arena.world.tick() as f64) < args.ai_seconds * f64::from(args.tick_hz);
+            let t_s = self.arena.world.tick() as f64 / f64::from(args.tick_hz);
+            let ai_on = (args.ai_seconds <= 0.0 || t_s < args.ai_seconds)
+                && args.ai_duty.is_none_or(|d| d.drives_at(t_s));
             // Catching up after a stall (the next tick is already due): step
-            // the world but replicate only the newest tick, not the backlog.
-            let behind = tokio::time::Instant::now() >= due + period;
-            self.tick(args.tick_hz, ai_on, !behind);
+            // the world but replicate only the newest tick, not the backlog
+            // (and at least every `MAX_SKIP`, should the server stay behind).
+            let now = tokio::time::Instant::now();
+            let replicate = now < due + period || now >= last_replicated + MAX_SKIP;
+            if replicate {
+                last_replicated = now;
+            }
+            self.tick(args.tick_hz, ai_on, replicate);
             if self.metrics.ticks >= metrics_every {
                 self.log_metrics();
             }
@@ -278,6 +291,7 @@ impl ServerState {
                 break;
             }
         }
+        self.summary.stopped = Stopped::of(&self.arena.world, &self.params);
         self.shutdown(&endpoint).await;
         self.summary.ticks = self.arena.world.tick();
         self.summary.clone()

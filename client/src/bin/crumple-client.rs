@@ -9,7 +9,7 @@ use clap::{Args, Parser, Subcommand};
 use tracing_subscriber::EnvFilter;
 
 use crumple_client::impair::ImpairConfig;
-use crumple_client::{run_swarm, Pin, SwarmConfig};
+use crumple_client::{run_swarm, Expected, Pin, SwarmConfig};
 
 #[derive(Debug, Parser)]
 #[command(
@@ -102,12 +102,17 @@ struct BotArgs {
     /// Bots connected from the start.
     #[arg(long, default_value_t = 4)]
     bots: u32,
-    /// Length of the run, s.
-    #[arg(long, default_value_t = 10.0)]
+    /// Length of the run, s (a positive finite number).
+    #[arg(long, default_value_t = 10.0, value_parser = positive_seconds)]
     seconds: f64,
     /// One more bot connects this many seconds in.
-    #[arg(long)]
+    #[arg(long, value_parser = positive_seconds)]
     late_join_after: Option<f64>,
+    /// The server's stop line (`{"stopped":...}`, its saved stdout will do;
+    /// waited for up to 60 s after the run): fail unless every bot's final
+    /// state and mesh equal the server's.
+    #[arg(long)]
+    expect: Option<PathBuf>,
     /// Seeded lossy relay, e.g. loss=0.1,reorder=0.05,duplicate=0.02,seed=7 (loopback servers only).
     #[arg(long)]
     impair: Option<ImpairConfig>,
@@ -131,6 +136,20 @@ struct BotArgs {
     /// Where to write the JSON report (stdout when absent).
     #[arg(long)]
     report: Option<PathBuf>,
+}
+
+/// How long `--expect` waits for the server's stop line after the run, s.
+const EXPECT_WAIT_S: u64 = 60;
+
+fn positive_seconds(s: &str) -> Result<f64, String> {
+    let x: f64 = s.parse().map_err(|e| format!("{s:?}: {e}"))?;
+    if x.is_finite() && x > 0.0 {
+        Ok(x)
+    } else {
+        Err(format!(
+            "{s:?}: must be a positive finite number of seconds"
+        ))
+    }
 }
 
 fn main() -> ExitCode {
@@ -201,7 +220,24 @@ async fn run(cmd: Cmd) -> Result<ExitCode, String> {
                 settle_s: a.settle_s,
                 normals: a.normals,
             };
-            let report = run_swarm(cfg).await.map_err(|e| e.to_string())?;
+            let mut report = run_swarm(cfg).await.map_err(|e| e.to_string())?;
+            if let Some(p) = &a.expect {
+                // The server prints its stop line when it stops, which may be
+                // after the bots: wait for it a while.
+                let deadline = std::time::Instant::now() + Duration::from_secs(EXPECT_WAIT_S);
+                let expected = loop {
+                    let text =
+                        std::fs::read_to_string(p).map_err(|e| format!("{}: {e}", p.display()))?;
+                    match Expected::parse(&text) {
+                        Ok(e) => break e,
+                        Err(e) if std::time::Instant::now() >= deadline => {
+                            return Err(format!("{}: {e}", p.display()))
+                        }
+                        Err(_) => tokio::time::sleep(Duration::from_millis(200)).await,
+                    }
+                };
+                expected.check(&mut report);
+            }
             let json = serde_json::to_string_pretty(&report).map_err(|e| e.to_string())?;
             match &a.report {
                 Some(p) => std::fs::write(p, json).map_err(|e| format!("{}: {e}", p.display()))?,

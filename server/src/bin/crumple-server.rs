@@ -46,10 +46,12 @@ async fn run(args: ServerArgs) -> ExitCode {
             info!("signal received");
             let s = server.shutdown().await;
             info!(ticks = s.ticks, clients = s.clients_seen, "stopped");
+            println!("{}", s.stopped.line());
         }
         s = wait(&server) => {
             info!(ticks = s, "stopped (max ticks)");
-            server.shutdown().await;
+            let s = server.shutdown().await;
+            println!("{}", s.stopped.line());
         }
     }
     ExitCode::SUCCESS
