@@ -25,8 +25,10 @@ pub use messages::{
 };
 pub use transform::QTransform;
 
-/// Protocol version; a client with another version is refused.
-pub const PROTOCOL_VERSION: u16 = 1;
+/// Protocol version; a client with another version is refused (2: the
+/// damage quantum is 2^-10 m; pinned with the encodings in
+/// `tests/issue_8_protocol_pin.rs`).
+pub const PROTOCOL_VERSION: u16 = 2;
 /// Largest frame a client may send on its stream, bytes.
 pub const MAX_CLIENT_FRAME: usize = 4 * 1024;
 /// Largest frame the server sends on a stream, bytes (a keyframe of many cars).
