@@ -64,6 +64,43 @@ pub async fn connect(
     }
 }
 
+/// Handshake attempts [`connect_with_backoff`] makes.
+pub const HANDSHAKE_ATTEMPTS: u32 = 5;
+
+/// [`connect`], retried with exponential backoff (0.2, 0.4, 0.8, 1.6 s)
+/// while the handshake fails or times out (a lossy path loses handshake
+/// packets too); returns the connection and the retries it took.
+pub async fn connect_with_backoff(
+    endpoint: &Endpoint,
+    server: SocketAddr,
+    pin: Pin,
+    attempts: u32,
+) -> Result<(Connection, u32), ClientError> {
+    let mut delay = Duration::from_millis(200);
+    let mut retry = 0;
+    loop {
+        match connect(endpoint, server, pin).await {
+            Ok(c) => return Ok((c, retry)),
+            // Only a handshake that timed out is retried: a refusal or a
+            // pin that does not match will not change next time.
+            Err(e) if retry + 1 >= attempts || !timed_out(&e) => return Err(e),
+            Err(e) => {
+                debug!(error = %e, retry, "handshake failed; retrying");
+                tokio::time::sleep(delay).await;
+                delay *= 2;
+                retry += 1;
+            }
+        }
+    }
+}
+
+fn timed_out(e: &ClientError) -> bool {
+    matches!(
+        e,
+        ClientError::Timeout(_) | ClientError::Connection(quinn::ConnectionError::TimedOut)
+    )
+}
+
 /// How one bot runs.
 #[derive(Clone, Debug)]
 pub struct BotConfig {
@@ -124,6 +161,8 @@ pub struct BotReport {
     pub final_mesh: BTreeMap<u32, String>,
     /// Vertices recomputed incrementally.
     pub vertices_updated: u64,
+    /// Handshakes that failed before one succeeded.
+    pub handshake_retries: u32,
     /// Why the connection ended, if the server closed it.
     pub closed: Option<String>,
     /// A local error, if one ended the bot.
@@ -192,8 +231,12 @@ pub async fn run_bot(
             return report;
         }
     };
-    let conn = match connect(&endpoint, cfg.server, cfg.pin).await {
-        Ok(c) => c,
+    let conn = match connect_with_backoff(&endpoint, cfg.server, cfg.pin, HANDSHAKE_ATTEMPTS).await
+    {
+        Ok((c, retries)) => {
+            report.handshake_retries = retries;
+            c
+        }
         Err(e) => {
             report.error = Some(e.to_string());
             return report;

@@ -16,7 +16,7 @@ pub mod mirror;
 pub mod swarm;
 pub mod tls;
 
-pub use bot::{client_endpoint, connect, BotReport, ClientError};
+pub use bot::{client_endpoint, connect, connect_with_backoff, BotReport, ClientError};
 pub use expect::{ExpectError, Expected};
 pub use swarm::{run_swarm, SwarmConfig, SwarmReport};
 pub use tls::Pin;
