@@ -161,6 +161,10 @@ pub struct BotReport {
     pub final_mesh: BTreeMap<u32, String>,
     /// Vertices recomputed incrementally.
     pub vertices_updated: u64,
+    /// The longest time, s, the bot held a car's state older than one the
+    /// server had already sent it (a delta it could not apply, until it held
+    /// that tick or newer).
+    pub max_staleness_s: f64,
     /// Handshakes that failed before one succeeded.
     pub handshake_retries: u32,
     /// Why the connection ended, if the server closed it.
@@ -314,6 +318,8 @@ async fn drive(
     let mut policy = Policy::new(cfg.seed);
     let drive_until = Instant::now() + cfg.drive_for;
     let mut last_tick = 0u64;
+    // Per car: since when, and for which server tick, the bot is behind.
+    let mut behind: BTreeMap<u32, (Instant, u64)> = BTreeMap::new();
     loop {
         tokio::select! {
             chunk = stream_rx.recv() => match chunk {
@@ -385,12 +391,22 @@ async fn drive(
                         last_tick = tick;
                         report.ticks_seen += 1;
                     }
+                    if let Some(&(since, wanted)) = behind.get(&car) {
+                        if tick >= wanted {
+                            behind.remove(&car);
+                            let s = since.elapsed().as_secs_f64();
+                            report.max_staleness_s = report.max_staleness_s.max(s);
+                        }
+                    }
                     if !verified {
                         warn!(bot = %cfg.name, car, tick, "digest check failed");
                     }
                     if let Some(c) = session.cars().get(&car) {
                         mirror.update(car, &c.points).map_err(|e| e.to_string())?;
                     }
+                }
+                ClientEvent::Behind { car, tick } => {
+                    behind.entry(car).or_insert((Instant::now(), tick));
                 }
                 ClientEvent::Closed { reason } => {
                     report.closed = Some(format!("{reason} (code {})", reason.code()));
@@ -406,6 +422,10 @@ async fn drive(
         if newest > last_tick {
             last_tick = newest;
             report.ticks_seen += 1;
+        }
+        for (since, _) in behind.values() {
+            let s = since.elapsed().as_secs_f64();
+            report.max_staleness_s = report.max_staleness_s.max(s);
         }
         if report.closed.is_some() {
             break;

@@ -10,7 +10,7 @@ use std::sync::Arc;
 use crumple_shared::mesh::default_car;
 use crumple_shared::session::sim_link::{Impairment, SimPipe};
 use crumple_shared::session::{
-    Channel, ClientSession, ReplicaSource, ServerEvent, ServerSession, SessionParams,
+    Channel, ClientEvent, ClientSession, ReplicaSource, ServerEvent, ServerSession, SessionParams,
 };
 use crumple_shared::skin::{SkinParams, SkinWeights, Skinner};
 use crumple_shared::wire::{
@@ -498,7 +498,13 @@ fn dent_latencies(impair: Impairment, rest_s: u64, impacts: u64) -> Vec<u64> {
                 Channel::Datagram => client.handle_datagram(&t.bytes).unwrap(),
             }
         }
-        while client.poll_event().is_some() {}
+        while let Some(e) = client.poll_event() {
+            // The client is never left holding a delta it cannot apply.
+            assert!(
+                !matches!(e, ClientEvent::Behind { .. }),
+                "tick {tick}: {e:?}"
+            );
+        }
         for (i, &(car, at, digest)) in dents.iter().enumerate() {
             let mirror = &client.cars()[&car];
             if held[i] == u64::MAX && mirror.tick.is_some_and(|t| t >= at) {

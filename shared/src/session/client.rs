@@ -41,6 +41,15 @@ pub enum ClientEvent {
         /// Digest check.
         verified: bool,
     },
+    /// The server sent a car's state at `tick` that we cannot apply yet (our
+    /// state is older than the delta's base): we are behind until a
+    /// [`ClientEvent::Damage`] of that tick or later.
+    Behind {
+        /// The car.
+        car: u32,
+        /// The tick of the state the server sent.
+        tick: u64,
+    },
     /// The server closed the session.
     Closed {
         /// Why.
@@ -325,6 +334,8 @@ impl ClientSession {
                     }
                     if held < d.base {
                         // Waiting for a keyframe from the stream.
+                        self.events
+                            .push_back(ClientEvent::Behind { car: d.car, tick });
                         continue;
                     }
                     if d.points.iter().any(|(i, _)| *i as usize >= c.points.len()) {
