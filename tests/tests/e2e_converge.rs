@@ -58,6 +58,12 @@ async fn converge(impair: Option<ImpairConfig>) {
             assert_eq!(b.digest_checks_failed, 0);
         }
     }
+    let staleness: Vec<f64> = report.bots.iter().map(|b| b.max_staleness_s).collect();
+    println!("impair {impair:?}: max_staleness_s per bot {staleness:?}");
+    assert!(
+        staleness.iter().all(|&s| s <= 1.0),
+        "a bot held a state older than one the server had sent: {staleness:?}"
+    );
     let late = report
         .bots
         .iter()
