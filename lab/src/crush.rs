@@ -144,23 +144,24 @@ fn speeds() -> Vec<f32> {
 #[derive(Clone, Copy, Debug)]
 struct Candidate {
     modulus_scale: f32,
-    elastic_limit_m: f32,
+    hardening: f32,
     yield_strain: f32,
-    bumper_limit_m: f32,
+    bumper_yield_strain: f32,
 }
 
 impl Candidate {
     fn table(&self) -> MaterialTable {
         MaterialTable(vec![
             Material {
-                modulus_pa: Material::STEEL.modulus_pa * self.modulus_scale,
+                specific_modulus: Material::STEEL.specific_modulus * self.modulus_scale,
                 yield_strain: self.yield_strain,
-                elastic_limit_m: self.elastic_limit_m,
+                hardening: self.hardening,
                 ..Material::STEEL
             },
             Material {
-                modulus_pa: Material::PLASTIC_BUMPER.modulus_pa * self.modulus_scale,
-                elastic_limit_m: self.bumper_limit_m,
+                specific_modulus: Material::PLASTIC_BUMPER.specific_modulus * self.modulus_scale,
+                yield_strain: self.bumper_yield_strain,
+                hardening: self.hardening,
                 ..Material::PLASTIC_BUMPER
             },
         ])
@@ -169,15 +170,15 @@ impl Candidate {
 
 fn search_grid() -> Vec<Candidate> {
     let mut out = Vec::new();
-    for &modulus_scale in &[0.55f32, 0.65, 0.75, 0.85] {
-        for &elastic_limit_m in &[0.01f32, 0.02, 0.03] {
-            for &yield_strain in &[0.006f32, 0.012] {
-                for &bumper_limit_m in &[0.06f32, 0.1, 0.15] {
+    for &modulus_scale in &[0.7f32, 1.0, 1.4] {
+        for &hardening in &[0.1f32, 0.2, 0.3] {
+            for &yield_strain in &[0.08f32, 0.1, 0.12] {
+                for &bumper_yield_strain in &[0.15f32, 0.25] {
                     out.push(Candidate {
                         modulus_scale,
-                        elastic_limit_m,
+                        hardening,
                         yield_strain,
-                        bumper_limit_m,
+                        bumper_yield_strain,
                     });
                 }
             }
@@ -189,11 +190,10 @@ fn search_grid() -> Vec<Candidate> {
 fn table_json(t: &MaterialTable) -> Value {
     let m = |m: &Material| {
         json!({
-            "modulus_pa": m.modulus_pa,
+            "specific_modulus_m2_s2": m.specific_modulus,
+            "lame_ratio": m.lame_ratio,
             "yield_strain": m.yield_strain,
-            "elastic_limit_m": m.elastic_limit_m,
             "break_strain": if m.break_strain.is_finite() { json!(m.break_strain) } else { json!("inf") },
-            "bend_factor": m.bend_factor,
             "hardening": m.hardening,
         })
     };
@@ -245,11 +245,11 @@ pub fn run(opts: &RunOptions) -> Result<Value, LabError> {
     table.write(&opts.out, "crush.csv")?;
 
     let mut search = Csv::new(&[
-        "steel_modulus_pa",
-        "steel_elastic_limit_m",
+        "steel_specific_modulus",
+        "hardening",
         "steel_yield_strain",
-        "bumper_modulus_pa",
-        "bumper_elastic_limit_m",
+        "bumper_specific_modulus",
+        "bumper_yield_strain",
         "b0_kmh",
         "b1_kmh_per_m",
         "r2",
@@ -266,11 +266,11 @@ pub fn run(opts: &RunOptions) -> Result<Value, LabError> {
         passing += usize::from(c.meets_targets());
         let l = c.fit;
         search.row(&[
-            f(f64::from(t.get(MaterialTable::STEEL).modulus_pa)),
-            f(f64::from(cand.elastic_limit_m)),
+            f(f64::from(t.get(MaterialTable::STEEL).specific_modulus)),
+            f(f64::from(cand.hardening)),
             f(f64::from(cand.yield_strain)),
-            f(f64::from(t.get(MaterialTable::BUMPER).modulus_pa)),
-            f(f64::from(cand.bumper_limit_m)),
+            f(f64::from(t.get(MaterialTable::BUMPER).specific_modulus)),
+            f(f64::from(cand.bumper_yield_strain)),
             f(l.map_or(f64::NAN, |l| l.b0)),
             f(l.map_or(f64::NAN, |l| l.b1)),
             f(l.map_or(f64::NAN, |l| l.r2)),

@@ -2,18 +2,21 @@
 //! experiment: explicit (forward) Euler and symplectic (semi-implicit) Euler,
 //! the latter being what Rigs of Rods integrates its node-beam cars with.
 //!
-//! The same control mesh, masses and stiffnesses as the crate's solver:
-//! springs along `ControlMesh::edges` and from every point to the rigid
-//! core's anchors (the crate's `Edge` and `Radial` constraints, with their
-//! stiffness `k` in N/m; bending is left out), each with a dashpot of damping
-//! ratio [`DAMPING_RATIO`] (Rigs of Rods' beams carry one too). The core is a
-//! rigid body of the car's whole mass that translates (no rotation, no
-//! gravity, no ground). The wall is a penalty spring of stiffness
+//! The same control mesh, masses and element stiffnesses as the crate's
+//! solver: a spring along every edge of the shell's tetrahedra (to the rigid
+//! inner layer where an edge reaches it), each tetrahedron lending its six
+//! edges the stiffness `ê·m/(3·L²)` of its own compliance `1/(ê·m)` (a
+//! Van Gelder-style lumping), each with a dashpot of damping ratio
+//! [`DAMPING_RATIO`] (Rigs of Rods' beams carry one too). The core and its
+//! inner layer are a rigid body of the car's whole mass that translates (no
+//! rotation, no gravity, no ground). The wall is a penalty spring of stiffness
 //! [`WALL_STIFFNESS_FACTOR`] times the mean spring stiffness on every point
 //! past its plane. No plasticity: the springs are elastic, so the energy can
 //! only fall; growth is the integrator's.
 
-use crumple_shared::solver::{ConstraintKind, Deformable, SimParams};
+use std::collections::BTreeMap;
+
+use crumple_shared::solver::{Deformable, SimParams};
 use crumple_shared::world::CarModel;
 use glam::Vec3;
 
@@ -36,7 +39,7 @@ pub enum Integrator {
 #[derive(Clone, Copy, Debug)]
 struct Spring {
     a: usize,
-    /// A point index, or `n + j` for core anchor `j`.
+    /// A point index, or `n + j` for inner-layer node `j`.
     b: usize,
     rest: f32,
     k: f32,
@@ -76,21 +79,26 @@ impl MassSpring {
     /// speed `speed` m/s, its nose `gap_m` from the wall.
     pub fn new(model: &CarModel, speed: f32, gap_m: f32, max_dev: f32) -> Result<Self, LabError> {
         let cm = &model.control;
-        let params = SimParams {
-            bending: false,
-            ..SimParams::default()
-        };
+        let params = SimParams::default();
         let d = Deformable::new(cm, &model.materials, &model.table, &params)
             .map_err(crumple_shared::world::WorldError::from)?;
         let n = cm.len();
-        let anchors = crumple_shared::solver::core_anchors(cm);
-        let pos = |i: usize| if i < n { cm.rest[i] } else { anchors[i - n] };
-        let springs: Vec<Spring> = d
-            .constraints()
-            .iter()
-            .filter(|c| c.kind != ConstraintKind::Bend)
-            .map(|c| {
-                let (a, b) = (c.a as usize, c.b as usize);
+        let nodes = cm.nodes();
+        let mut stiffness: BTreeMap<(usize, usize), f32> = BTreeMap::new();
+        for t in d.tets() {
+            let v = t.nodes.map(|i| i as usize);
+            for (p, q) in [(0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 3)] {
+                let (a, b) = (v[p].min(v[q]), v[p].max(v[q]));
+                if a >= n {
+                    continue;
+                }
+                let len2 = nodes[a].distance_squared(nodes[b]).max(1e-8);
+                *stiffness.entry((a, b)).or_default() += 1.0 / (t.compliance_dev * 3.0 * len2);
+            }
+        }
+        let springs: Vec<Spring> = stiffness
+            .into_iter()
+            .map(|((a, b), k)| {
                 let m_red = if b < n {
                     cm.mass[a] * cm.mass[b] / (cm.mass[a] + cm.mass[b])
                 } else {
@@ -99,9 +107,9 @@ impl MassSpring {
                 Spring {
                     a,
                     b,
-                    rest: pos(a).distance(pos(b)),
-                    k: c.stiffness,
-                    c: 2.0 * DAMPING_RATIO * (c.stiffness * m_red).sqrt(),
+                    rest: nodes[a].distance(nodes[b]),
+                    k,
+                    c: 2.0 * DAMPING_RATIO * (k * m_red).sqrt(),
                 }
             })
             .collect();
@@ -112,7 +120,7 @@ impl MassSpring {
             v: vec![Vec3::X * speed; n],
             m: cm.mass.clone(),
             rest_rel: cm.rest.iter().map(|p| *p - cm.core).collect(),
-            anchors_rel: anchors.iter().map(|p| *p - cm.core).collect(),
+            anchors_rel: cm.inner.iter().map(|p| *p - cm.core).collect(),
             core_x: cm.core,
             core_v: Vec3::X * speed,
             core_m: model.mass_kg,

@@ -64,7 +64,7 @@ const MAX_DEV_M: f32 = 1.2;
 fn table(scale: f32) -> MaterialTable {
     let mut t = MaterialTable::default();
     for m in &mut t.0 {
-        m.modulus_pa *= scale;
+        m.specific_modulus *= scale;
     }
     t
 }

@@ -4,7 +4,7 @@ use glam::Vec3;
 use serde::{Deserialize, Serialize};
 
 use super::error::ControlError;
-use super::{mass, reduce, topology, MAX_CONTROL_POINTS, MIN_CONTROL_POINTS};
+use super::{centroid, reduce, tetra, topology, MAX_CONTROL_POINTS, MIN_CONTROL_POINTS};
 
 /// How to build a control mesh.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -31,15 +31,21 @@ pub struct ControlMesh {
     pub rest: Vec<Vec3>,
     /// The rigid core (the hull's volume centroid).
     pub core: Vec3,
-    /// Mass of each control point in kg (they sum to the total mass).
+    /// The rigid inner layer: point `i`'s copy moved towards the core
+    /// (node `len() + i` of [`ControlMesh::tets`]).
+    pub inner: Vec<Vec3>,
+    /// Mass of each control point in kg (they sum to the total mass): the
+    /// shell's volume around it times the shell's density.
     pub mass: Vec<f32>,
+    /// The shell's tetrahedra: node `i < len()` is control point `i`, node
+    /// `len() + i` its inner-layer copy; positive volume in this order.
+    pub tets: Vec<[u32; 4]>,
+    /// Mass of each tetrahedron, kg.
+    pub tet_mass: Vec<f32>,
     /// Surface triangles over the control points (outward winding).
     pub triangles: Vec<[u32; 3]>,
     /// Unique surface edges `(a, b)` with `a < b`, ascending.
     pub edges: Vec<[u32; 2]>,
-    /// Bending pairs: the two opposite corners of the triangles that share an
-    /// edge, `(a, b)` with `a < b`, ascending, without duplicates of `edges`.
-    pub bends: Vec<[u32; 2]>,
     /// Surface area of the triangulated control hull in m².
     pub area: f32,
 }
@@ -62,13 +68,15 @@ impl ControlMesh {
         }
         let (hull_pts, hull_tris) = parry3d::transformation::try_convex_hull(points)
             .map_err(|e| ControlError::Hull(format!("{e:?}")))?;
-        let core = mass::hull_centroid(&hull_pts, &hull_tris)
+        let core = centroid::hull_centroid(&hull_pts, &hull_tris)
             .ok_or_else(|| ControlError::Hull("zero volume".into()))?;
         let rest = reduce::select_points(&hull_pts, &hull_tris, core, params.points as usize);
         let triangles = topology::triangulate(&rest, core)?;
         let edges = topology::edges(&triangles, &rest);
-        let bends = topology::bends(&triangles, &edges);
-        let mass = mass::point_masses(&rest, &triangles, core, params.total_mass_kg);
+        let inner = tetra::inner_layer(&rest, core);
+        let nodes: Vec<Vec3> = rest.iter().chain(&inner).copied().collect();
+        let tets = tetra::tetrahedra(&triangles, rest.len() as u32, &nodes);
+        let (mass, tet_mass) = tetra::masses(&tets, rest.len(), &nodes, params.total_mass_kg);
         let area = triangles
             .iter()
             .map(|t| {
@@ -79,10 +87,12 @@ impl ControlMesh {
         Ok(Self {
             rest,
             core,
+            inner,
             mass,
+            tets,
+            tet_mass,
             triangles,
             edges,
-            bends,
             area,
         })
     }
@@ -90,6 +100,11 @@ impl ControlMesh {
     /// Number of control points.
     pub fn len(&self) -> usize {
         self.rest.len()
+    }
+
+    /// Every node of the tetrahedra: the control points, then the inner layer.
+    pub fn nodes(&self) -> Vec<Vec3> {
+        self.rest.iter().chain(&self.inner).copied().collect()
     }
 
     /// Whether there are no control points (never true for a built mesh).

@@ -1,35 +1,37 @@
 //! Level of detail: choose exactly N control points on the convex hull.
 //!
-//! With N at most the hull's vertex count, farthest-point sampling over the
-//! hull vertices (the first pick is the vertex farthest from the core) keeps
-//! the extremes and spreads the rest evenly. With more, every hull vertex is
-//! kept and the remainder is farthest-point sampled from a deterministic
-//! low-discrepancy set of points on the hull's triangles. Ties always go to
-//! the lower index, so the choice is reproducible bit for bit.
+//! Farthest-point sampling over the hull vertices and a deterministic
+//! low-discrepancy set of points on the hull's triangles (the first pick is
+//! the vertex farthest from the core; with N above the vertex count every
+//! hull vertex is kept), so the points are evenly spread over the surface.
+//! Ties always go to the lower index, so the choice is reproducible bit for
+//! bit.
 
 use glam::Vec3;
 
-/// Candidate surface samples per extra point requested.
-const SAMPLES_PER_EXTRA_POINT: usize = 8;
+/// Candidate surface samples per point requested.
+const SAMPLES_PER_POINT: usize = 8;
 
-/// Picks `n` points from the hull (vertices and, if needed, surface samples).
+/// Picks `n` points spread evenly over the hull's surface: farthest-point
+/// sampling over the hull vertices and a dense set of surface samples,
+/// starting from the vertex farthest from the core (an extreme of the car).
+/// With `n` above the vertex count every hull vertex is kept. Sampling the
+/// surface rather than only the vertices keeps the points' spacing, and so
+/// the masses they carry, even at every level of detail.
 pub(super) fn select_points(
     hull: &[Vec3],
     triangles: &[[u32; 3]],
     core: Vec3,
     n: usize,
 ) -> Vec<Vec3> {
-    if n <= hull.len() {
-        let first = argmax(hull.iter().map(|p| p.distance_squared(core)));
-        return farthest_point_sampling(hull, vec![first], n)
-            .into_iter()
-            .map(|i| hull[i])
-            .collect();
-    }
-    let samples = surface_samples(hull, triangles, (n - hull.len()) * SAMPLES_PER_EXTRA_POINT);
+    let samples = surface_samples(hull, triangles, n * SAMPLES_PER_POINT);
     let mut candidates = hull.to_vec();
     candidates.extend(samples);
-    let seed: Vec<usize> = (0..hull.len()).collect();
+    let seed: Vec<usize> = if n > hull.len() {
+        (0..hull.len()).collect()
+    } else {
+        vec![argmax(hull.iter().map(|p| p.distance_squared(core)))]
+    };
     farthest_point_sampling(&candidates, seed, n)
         .into_iter()
         .map(|i| candidates[i])

@@ -69,25 +69,3 @@ pub(super) fn edges(triangles: &[[u32; 3]], points: &[Vec3]) -> Vec<[u32; 2]> {
     }
     set.into_iter().collect()
 }
-
-/// Bending pairs: for each edge shared by two triangles, their two opposite
-/// corners (unless those are already joined by an edge).
-pub(super) fn bends(triangles: &[[u32; 3]], edges: &[[u32; 2]]) -> Vec<[u32; 2]> {
-    let mut opposite: BTreeMap<[u32; 2], Vec<u32>> = BTreeMap::new();
-    for t in triangles {
-        for k in 0..3 {
-            let (a, b, c) = (t[k], t[(k + 1) % 3], t[(k + 2) % 3]);
-            opposite.entry([a.min(b), a.max(b)]).or_default().push(c);
-        }
-    }
-    let mut set = std::collections::BTreeSet::new();
-    for opp in opposite.values() {
-        if let [c, d] = opp[..] {
-            let pair = [c.min(d), c.max(d)];
-            if c != d && edges.binary_search(&pair).is_err() {
-                set.insert(pair);
-            }
-        }
-    }
-    set.into_iter().collect()
-}

@@ -4,15 +4,15 @@
 //! One substep of length `h`, as the world calls it:
 //! 1. [`Deformable::predict`]: remember positions, move points by velocity.
 //! 2. contacts (world): push points out of obstacles.
-//! 3. [`Deformable::solve`]: project the distance constraints (XPBD or PBD).
+//! 3. [`Deformable::solve`]: project the elements' constraints (XPBD or PBD).
 //! 4. contacts again (world), so nothing ends the substep inside an obstacle.
 //! 5. [`Deformable::finish`]: deviation clamp, plastic flow and breaks,
 //!    velocities from positions, damping.
 
 use glam::Vec3;
 
-use super::constraints::{self, Constraint};
-use super::material::{MaterialId, MaterialTable};
+use super::material::{Material, MaterialId, MaterialTable};
+use super::tet::Tet;
 use super::params::{SimParams, SolverKind};
 use crate::control::ControlMesh;
 
@@ -35,8 +35,8 @@ pub enum DeformError {
     Material(usize),
 }
 
-/// Deformation state of one car, in its local frame. Indices from `len()` on
-/// are the rigid core's anchors: they have no inverse mass and never move.
+/// Deformation state of one car, in its local frame. Nodes from `len()` on
+/// are the rigid inner layer: they have no inverse mass and never move.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Deformable {
     rest: Vec<Vec3>,
@@ -47,18 +47,15 @@ pub struct Deformable {
     vel: Vec<Vec3>,
     inv_mass: Vec<f32>,
     max_deviation: Vec<f32>,
-    constraints: Vec<Constraint>,
-    lambda: Vec<f32>,
-    /// Per-constraint XPBD compliance over h² for the cached substep.
-    alpha: Vec<f32>,
-    /// Per-constraint projection gain for the cached substep.
-    gain: Vec<f32>,
-    /// `(h bits, iterations, method)` that `alpha` and `gain` are for.
-    gains_for: Option<(u32, u32, SolverKind)>,
+    tets: Vec<Tet>,
+    lambda: Vec<[f32; 2]>,
+    /// Highest angular frequency of any element at rest, rad/s.
+    omega_max: f32,
 }
 
 impl Deformable {
-    /// Sets up the undamaged state of a control mesh with a material per point.
+    /// Sets up the undamaged state of a control mesh with a material per
+    /// point (an element takes the mean of its control points' materials).
     pub fn new(
         cm: &ControlMesh,
         materials: &[MaterialId],
@@ -75,11 +72,29 @@ impl Deformable {
         if let Some(i) = table.0.iter().position(|m| !m.is_valid()) {
             return Err(DeformError::Material(i));
         }
-        let mut pos = cm.rest.clone();
-        pos.extend(constraints::core_anchors(cm));
+        let n = cm.len();
+        let pos = cm.nodes();
         let mut inv_mass: Vec<f32> = cm.mass.iter().map(|m| 1.0 / m).collect();
         inv_mass.resize(pos.len(), 0.0);
-        let constraints = constraints::build(cm, materials, table, params.bending);
+        let tets: Vec<Tet> = cm
+            .tets
+            .iter()
+            .zip(&cm.tet_mass)
+            .filter_map(|(nodes, &mass)| {
+                let corners: Vec<&Material> = nodes
+                    .iter()
+                    .filter(|&&i| (i as usize) < n)
+                    .map(|&i| table.get(materials[i as usize]))
+                    .collect();
+                let x = nodes.map(|i| pos[i as usize]);
+                Tet::new(*nodes, x, mass, &Material::mean(&corners))
+            })
+            .collect();
+        let omega_max = tets
+            .iter()
+            .map(|t| t.omega_squared(t.nodes.map(|i| inv_mass[i as usize])))
+            .fold(0.0f32, f32::max)
+            .sqrt();
         Ok(Self {
             rest: cm.rest.clone(),
             prev: pos.clone(),
@@ -87,13 +102,21 @@ impl Deformable {
             vel: vec![Vec3::ZERO; pos.len()],
             pos,
             inv_mass,
-            max_deviation: vec![params.max_deviation_m; cm.len()],
-            lambda: vec![0.0; constraints.len()],
-            alpha: Vec::new(),
-            gain: Vec::new(),
-            gains_for: None,
-            constraints,
+            max_deviation: vec![params.max_deviation_m; n],
+            lambda: vec![[0.0; 2]; tets.len()],
+            tets,
+            omega_max,
         })
+    }
+
+    /// Longest substep for which every element is resolved: `h·ω ≤ β`
+    /// (`β = params.stability_beta`, ω the highest element frequency), s.
+    pub fn stable_substep_s(&self, params: &SimParams) -> f32 {
+        if self.omega_max > 0.0 {
+            params.stability_beta / self.omega_max
+        } else {
+            f32::INFINITY
+        }
     }
 
     /// Number of control points (the core not counted).
@@ -143,9 +166,17 @@ impl Deformable {
         }
     }
 
-    /// The constraints (for inspection and tests).
-    pub fn constraints(&self) -> &[Constraint] {
-        &self.constraints
+    /// The volume elements (for inspection, tests and the lab's baselines).
+    pub fn tets(&self) -> &[Tet] {
+        &self.tets
+    }
+
+    /// Mass of every moving node (the control points), kg.
+    pub fn masses(&self) -> Vec<f32> {
+        self.inv_mass[..self.rest.len()]
+            .iter()
+            .map(|w| 1.0 / w)
+            .collect()
     }
 
     /// Where point `i` was after [`Deformable::predict`] in this substep;
@@ -170,78 +201,25 @@ impl Deformable {
             *p += *v * h;
         }
         self.pred.copy_from_slice(&self.pos);
-        self.lambda.iter_mut().for_each(|l| *l = 0.0);
+        self.lambda.iter_mut().for_each(|l| *l = [0.0; 2]);
     }
 
-    /// Phase 3: project every unbroken constraint, `params.iterations` times.
+    /// Phase 3: project every unbroken element, `params.iterations` times.
     pub fn solve(&mut self, h: f32, params: &SimParams) {
         let iters = params.iterations.max(1);
-        self.refresh_gains(h, iters, params.solver);
-        let xpbd = params.solver == SolverKind::Xpbd;
+        let inv_h2 = 1.0 / (h * h);
+        let pbd = (params.solver == SolverKind::Pbd).then_some(iters);
         for _ in 0..iters {
-            let factors = self
-                .alpha
-                .iter()
-                .zip(&self.gain)
-                .zip(self.lambda.iter_mut());
-            for (c, ((&alpha, &gain), lambda)) in self.constraints.iter().zip(factors) {
-                if c.broken {
-                    continue;
+            for (t, lambda) in self.tets.iter().zip(self.lambda.iter_mut()) {
+                if !t.broken {
+                    t.project(&mut self.pos, &self.inv_mass, lambda, inv_h2, pbd);
                 }
-                let (a, b) = (c.a as usize, c.b as usize);
-                let d = self.pos[a] - self.pos[b];
-                let len = d.length();
-                if len < 1e-9 {
-                    continue;
-                }
-                let err = len - c.rest;
-                let dl = if xpbd {
-                    let dl = (-err - alpha * *lambda) * gain;
-                    *lambda += dl;
-                    dl
-                } else {
-                    -err * gain
-                };
-                let step = d * (dl / len);
-                self.pos[a] += step * self.inv_mass[a];
-                self.pos[b] -= step * self.inv_mass[b];
             }
         }
     }
 
-    /// Per-constraint factors for substep length `h`, recomputed only when
-    /// `h`, the iteration count or the method changes. XPBD: `alpha =
-    /// 1/(k h²)` and `gain = 1/(w + alpha)`; PBD: `gain = s/w` with the
-    /// iteration-corrected stiffness `s = 1 - (1 - min(1, k h² w))^(1/n)`.
-    fn refresh_gains(&mut self, h: f32, iters: u32, solver: SolverKind) {
-        let key = (h.to_bits(), iters, solver);
-        if self.gains_for == Some(key) {
-            return;
-        }
-        self.gains_for = Some(key);
-        self.alpha.clear();
-        self.gain.clear();
-        for c in &self.constraints {
-            let w = self.inv_mass[c.a as usize] + self.inv_mass[c.b as usize];
-            let kh2 = c.stiffness * h * h;
-            let (alpha, gain) = match solver {
-                SolverKind::Xpbd => {
-                    let alpha = 1.0 / kh2;
-                    (alpha, if w > 0.0 { 1.0 / (w + alpha) } else { 0.0 })
-                }
-                SolverKind::Pbd => {
-                    let s0 = (kh2 * w).min(1.0);
-                    let s = 1.0 - libm::powf(1.0 - s0, 1.0 / iters as f32);
-                    (0.0, if w > 0.0 { s / w } else { 0.0 })
-                }
-            };
-            self.alpha.push(alpha);
-            self.gain.push(gain);
-        }
-    }
-
-    /// Phase 5: clamp deviations, plastic flow and breaks, velocities and
-    /// damping. Returns whether the clamp held any point back.
+    /// Phase 5: clamp deviations, plastic flow and breaks of the elements,
+    /// velocities and damping. Returns whether the clamp held any point back.
     pub fn finish(&mut self, h: f32, params: &SimParams) -> bool {
         let n = self.rest.len();
         let mut clamped = false;
@@ -259,23 +237,13 @@ impl Deformable {
                 clamped = true;
             }
         }
-        for c in &mut self.constraints {
-            if c.broken {
-                continue;
-            }
-            let len = self.pos[c.a as usize].distance(self.pos[c.b as usize]);
-            let limit = (c.yield_strain * c.rest).max(c.elastic_limit_m)
-                + c.hardening * (c.rest - c.original).abs();
-            if len - c.rest > limit {
-                c.rest = len - limit;
-            } else if c.rest - len > limit {
-                c.rest = (len + limit).max(1e-4);
-            }
-            if ((len - c.original) / c.original).abs() > c.break_strain {
-                c.broken = true;
+        for t in &mut self.tets {
+            if !t.broken {
+                t.flow(&self.pos);
             }
         }
-        let keep = 1.0 / (1.0 + params.damping_per_s * h);
+        // Damping per second: the same decay per tick at any substep count.
+        let keep = libm::expf(-params.damping_per_s * h);
         for i in 0..n {
             self.vel[i] = (self.pos[i] - self.prev[i]) * (keep / h);
         }

@@ -1,6 +1,14 @@
-//! Materials: how stiff a region of the car is, where its elastic range ends
-//! and whether it breaks. Presets for a steel body and a soft plastic bumper
-//! zone; any table of materials may be assigned per control point.
+//! Materials: how stiff a region of the car is per unit of its mass, where
+//! its elastic range ends and how it hardens. Presets for a steel body and a
+//! soft plastic bumper zone; any table of materials may be assigned per
+//! control point.
+//!
+//! Every constant is per unit of what scales, so one table serves cars of
+//! any size, mass and level of detail: stiffness is a *specific* modulus
+//! (modulus over density, m²/s²), so a tetrahedron of mass `m` has the
+//! compliance `1/(ê·m)` whatever its size, and the structure's stiffness
+//! scales with the car's mass (Campbell's b1 = √(K/m) is then the same for
+//! every mass); yield and hardening are on a dimensionless strain.
 
 use serde::{Deserialize, Serialize};
 
@@ -9,73 +17,77 @@ use serde::{Deserialize, Serialize};
 pub struct MaterialId(pub u8);
 
 /// Constants of one material.
-///
-/// A constraint of rest length `L` between points of this material gets the
-/// stiffness `k = modulus_pa * (A / N) / L` (A: control-hull area, N: control
-/// points), so that the car's overall stiffness does not depend on the level
-/// of detail.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Material {
-    /// Effective modulus of the structure in Pa.
-    pub modulus_pa: f32,
-    /// Strain at the elastic limit; beyond it the rest length follows (plastic).
+    /// Shear modulus over density, m²/s² (the square of the structure's
+    /// shear wave speed). A tetrahedron of mass `m` gets the deviatoric
+    /// compliance `1/(ê·m)`.
+    pub specific_modulus: f32,
+    /// Lamé's λ over μ: the volume stiffness as a multiple of the shear
+    /// stiffness (1 is a Poisson ratio of 0.25).
+    pub lame_ratio: f32,
+    /// Elastic limit: the Frobenius norm of the elastic Green strain beyond
+    /// which the rest shape flows (plastic).
     pub yield_strain: f32,
-    /// Smallest elastic change of length, m: a constraint yields only beyond
-    /// both `yield_strain` and this. It keeps short constraints (fine levels
-    /// of detail, short bumper edges) from yielding under a knock that a real
-    /// panel shrugs off.
-    pub elastic_limit_m: f32,
-    /// Strain hardening: each metre of plastic change of a constraint's rest
-    /// length widens its elastic range by this many metres, so the crushed
-    /// structure resists more the further it is crushed (crush force rising
-    /// with crush, as Campbell's linear speed-crush law implies).
+    /// Strain hardening: each unit of accumulated plastic strain raises the
+    /// elastic limit by this much, so the crushed structure resists more the
+    /// further it is crushed (crush force rising with crush, as Campbell's
+    /// linear speed-crush law implies).
     pub hardening: f32,
-    /// Strain (from the original length) at which a constraint breaks;
-    /// infinite for never.
+    /// Accumulated plastic strain at which an element breaks; infinite for
+    /// never.
     pub break_strain: f32,
-    /// Bending stiffness as a fraction of the distance stiffness.
-    pub bend_factor: f32,
 }
 
 impl Material {
-    /// Pressed steel body panels and structure (default). Calibrated on the
-    /// default car (1270 kg) against rigid-wall crash data: no permanent
-    /// damage at 5 km/h, about 0.42 m of residual crush at 56 km/h, and a
-    /// Campbell fit V = b0 + b1·C with b0 ≈ 10 km/h and R² ≈ 0.999 (figures:
-    /// `cargo run --release -p crumple-lab -- crush`).
+    /// Pressed steel body panels and structure (default), one table for
+    /// every car: no permanent damage at 5 km/h, 0.35-0.75 m of residual
+    /// crush at 56 km/h, a Campbell fit V = b0 + b1·C with b0 in 5-12 km/h
+    /// (figures per car: `cargo run --release -p crumple-lab -- crush`).
     pub const STEEL: Self = Self {
-        modulus_pa: 0.36e6,
-        yield_strain: 0.012,
-        elastic_limit_m: 0.028,
-        hardening: 0.35,
+        specific_modulus: 4.0e4,
+        lame_ratio: 1.0,
+        yield_strain: 0.12,
+        hardening: 0.25,
         break_strain: f32::INFINITY,
-        bend_factor: 0.1,
     };
 
-    /// A soft plastic bumper zone: a sixth of the stiffness, a wide elastic
-    /// range (it springs back from small knocks).
+    /// A soft plastic bumper zone: a fifth of the stiffness and a wide
+    /// elastic range (it springs back from small knocks).
     pub const PLASTIC_BUMPER: Self = Self {
-        modulus_pa: 0.065e6,
-        yield_strain: 0.08,
-        elastic_limit_m: 0.085,
-        hardening: 0.3,
-        break_strain: 0.5,
-        bend_factor: 0.05,
+        specific_modulus: 0.8e4,
+        lame_ratio: 1.0,
+        yield_strain: 0.3,
+        hardening: 0.25,
+        break_strain: f32::INFINITY,
     };
 
     /// Whether every constant is usable.
     pub fn is_valid(&self) -> bool {
-        self.modulus_pa.is_finite()
-            && self.modulus_pa > 0.0
-            && self.yield_strain.is_finite()
-            && self.yield_strain > 0.0
-            && self.elastic_limit_m.is_finite()
-            && self.elastic_limit_m >= 0.0
+        let pos = |v: f32| v.is_finite() && v > 0.0;
+        pos(self.specific_modulus)
+            && pos(self.lame_ratio)
+            && pos(self.yield_strain)
             && self.hardening.is_finite()
             && self.hardening >= 0.0
-            && self.break_strain > self.yield_strain
-            && self.bend_factor.is_finite()
-            && self.bend_factor >= 0.0
+            && !self.break_strain.is_nan()
+            && self.break_strain > 0.0
+    }
+
+    /// The mean of several materials (an element between zones).
+    pub fn mean(materials: &[&Self]) -> Self {
+        let n = materials.len().max(1) as f32;
+        let avg = |f: fn(&Self) -> f32| materials.iter().map(|m| f(m)).sum::<f32>() / n;
+        Self {
+            specific_modulus: avg(|m| m.specific_modulus),
+            lame_ratio: avg(|m| m.lame_ratio),
+            yield_strain: avg(|m| m.yield_strain),
+            hardening: avg(|m| m.hardening),
+            break_strain: materials
+                .iter()
+                .map(|m| m.break_strain)
+                .fold(f32::INFINITY, f32::min),
+        }
     }
 }
 
@@ -101,5 +113,11 @@ impl MaterialTable {
 impl Default for MaterialTable {
     fn default() -> Self {
         Self(vec![Material::STEEL, Material::PLASTIC_BUMPER])
+    }
+}
+
+impl Default for MaterialId {
+    fn default() -> Self {
+        MaterialTable::STEEL
     }
 }

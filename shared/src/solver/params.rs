@@ -18,8 +18,9 @@ pub enum SolverKind {
 pub struct SimParams {
     /// Tick length in seconds (default 1/60).
     pub dt: f32,
-    /// Substeps per tick (default 4). More are taken automatically when a car
-    /// moves fast, so that no point travels more than `max_substep_travel_m`.
+    /// Fewest substeps per tick (default 4). More are taken automatically
+    /// for the stability bound (`stability_beta`) and when a car moves fast,
+    /// so that no point travels more than `max_substep_travel_m`.
     pub substeps: u32,
     /// Constraint iterations per substep (default 1).
     pub iterations: u32,
@@ -33,10 +34,13 @@ pub struct SimParams {
     /// Default largest distance a control point may deviate from its rest
     /// position (visual constraint), metres.
     pub max_deviation_m: f32,
-    /// Velocity damping of the control points, 1/s.
+    /// Velocity damping of the control points, 1/s (applied as
+    /// `exp(-c·h)` per substep, so the same per tick at any substep count).
     pub damping_per_s: f32,
-    /// Bending constraints on or off.
-    pub bending: bool,
+    /// Stability bound: substeps are taken so that `h·ω ≤ stability_beta`
+    /// for the stiffest element's angular frequency ω ("Small Steps",
+    /// Macklin et al. 2019).
+    pub stability_beta: f32,
     /// A car's deformation may sleep once every point moves slower than this
     /// (m/s)...
     pub sleep_speed_m_s: f32,
@@ -55,7 +59,7 @@ impl Default for SimParams {
             max_substeps: 64,
             max_deviation_m: 1.2,
             damping_per_s: 8.0,
-            bending: true,
+            stability_beta: 0.5,
             sleep_speed_m_s: 0.005,
             sleep_ticks: 30,
         }
@@ -89,6 +93,9 @@ impl SimParams {
         }
         if !(self.damping_per_s.is_finite() && self.damping_per_s >= 0.0) {
             return Err("damping_per_s must be finite and non-negative".into());
+        }
+        if !pos(self.stability_beta) {
+            return Err("stability_beta must be positive".into());
         }
         if !(self.sleep_speed_m_s.is_finite() && self.sleep_speed_m_s >= 0.0) {
             return Err("sleep_speed_m_s must be finite and non-negative".into());

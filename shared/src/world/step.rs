@@ -128,7 +128,16 @@ impl World {
             if !moved {
                 continue;
             }
-            if let Some(hull) = SharedShape::convex_hull(car.deform.positions()) {
+            // The hull follows the dent, but never below the undamaged
+            // car's floor: a dent pushed downwards must not lift the car.
+            let floor = car.model.control.rest.iter().map(|p| p.y).fold(f32::INFINITY, f32::min);
+            let shape: Vec<Vec3> = car
+                .deform
+                .positions()
+                .iter()
+                .map(|p| Vec3::new(p.x, p.y.max(floor), p.z))
+                .collect();
+            if let Some(hull) = SharedShape::convex_hull(&shape) {
                 self.physics.colliders[car.collider].set_shape(hull);
                 car.hull_points.copy_from_slice(car.deform.positions());
                 car.hull_age = 0;
@@ -275,8 +284,13 @@ impl World {
             .iter()
             .map(|m| m.max_point_speed(radius))
             .fold(0.0f32, f32::max);
-        let needed = (fastest * dt / sim.max_substep_travel_m).ceil() as u32;
-        let substeps = needed.clamp(sim.substeps, sim.max_substeps);
+        let travel = (fastest * dt / sim.max_substep_travel_m).ceil() as u32;
+        let stable = island
+            .iter()
+            .map(|&i| self.cars[i].deform.stable_substep_s(&sim))
+            .fold(f32::INFINITY, f32::min);
+        let stiff = (dt / stable).ceil().min(sim.max_substeps as f32) as u32;
+        let substeps = travel.max(stiff).clamp(sim.substeps, sim.max_substeps);
         let h = dt / substeps as f32;
         let start: Vec<Motion> = motions.clone();
         let mut touched = vec![0u32; island.len()];
