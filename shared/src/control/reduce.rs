@@ -2,8 +2,9 @@
 //!
 //! Farthest-point sampling over the hull vertices and a deterministic
 //! low-discrepancy set of points on the hull's triangles (the first pick is
-//! the vertex farthest from the core; with N above the vertex count every
-//! hull vertex is kept), so the points are evenly spread over the surface.
+//! the vertex farthest from the core), so the points are evenly spread over
+//! the surface: clustered hull vertices (a mirror, a spoiler edge) do not
+//! all become control points.
 //! Ties always go to the lower index, so the choice is reproducible bit for
 //! bit.
 
@@ -15,7 +16,7 @@ const SAMPLES_PER_POINT: usize = 8;
 /// Picks `n` points spread evenly over the hull's surface: farthest-point
 /// sampling over the hull vertices and a dense set of surface samples,
 /// starting from the vertex farthest from the core (an extreme of the car).
-/// With `n` above the vertex count every hull vertex is kept. Sampling the
+/// Sampling the
 /// surface rather than only the vertices keeps the points' spacing, and so
 /// the masses they carry, even at every level of detail.
 pub(super) fn select_points(
@@ -27,12 +28,8 @@ pub(super) fn select_points(
     let samples = surface_samples(hull, triangles, n * SAMPLES_PER_POINT);
     let mut candidates = hull.to_vec();
     candidates.extend(samples);
-    let seed: Vec<usize> = if n > hull.len() {
-        (0..hull.len()).collect()
-    } else {
-        vec![argmax(hull.iter().map(|p| p.distance_squared(core)))]
-    };
-    farthest_point_sampling(&candidates, seed, n)
+    let first = argmax(hull.iter().map(|p| p.distance_squared(core)));
+    farthest_point_sampling(&candidates, vec![first], n)
         .into_iter()
         .map(|i| candidates[i])
         .collect()
@@ -121,15 +118,6 @@ mod tests {
                     assert!(p[i].distance(p[j]) > 1e-4, "n={n}: {i} and {j} coincide");
                 }
             }
-        }
-    }
-
-    #[test]
-    fn keeps_all_hull_vertices_when_upsampling() {
-        let (h, t) = cube();
-        let p = select_points(&h, &t, Vec3::splat(0.5), 50);
-        for v in &h {
-            assert!(p.contains(v));
         }
     }
 }

@@ -186,6 +186,12 @@ impl Deformable {
         self.pred[i]
     }
 
+    /// Where point `i` was at the start of this substep (before
+    /// [`Deformable::predict`]).
+    pub fn previous(&self, i: usize) -> Vec3 {
+        self.prev[i]
+    }
+
     /// Moves point `i` to `p` (a contact correction). Non-finite input is ignored.
     pub fn set_position(&mut self, i: usize, p: Vec3) {
         if i < self.rest.len() && p.is_finite() {

@@ -48,7 +48,7 @@ impl Material {
         specific_modulus: 4.0e4,
         lame_ratio: 1.0,
         yield_strain: 0.12,
-        hardening: 0.25,
+        hardening: 0.18,
         break_strain: f32::INFINITY,
     };
 
@@ -58,7 +58,7 @@ impl Material {
         specific_modulus: 0.8e4,
         lame_ratio: 1.0,
         yield_strain: 0.3,
-        hardening: 0.25,
+        hardening: 0.18,
         break_strain: f32::INFINITY,
     };
 

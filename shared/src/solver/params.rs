@@ -56,10 +56,10 @@ impl Default for SimParams {
             iterations: 1,
             solver: SolverKind::Xpbd,
             max_substep_travel_m: 0.05,
-            max_substeps: 64,
+            max_substeps: 256,
             max_deviation_m: 1.2,
             damping_per_s: 8.0,
-            stability_beta: 0.5,
+            stability_beta: 1.0,
             sleep_speed_m_s: 0.005,
             sleep_ticks: 30,
         }

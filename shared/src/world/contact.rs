@@ -1,8 +1,15 @@
 //! Contacts between control points and what they hit, inside one substep.
 //!
-//! A control point found inside a static obstacle or another car's hull is
-//! moved to the nearest surface point (a hard, XPBD-style position
-//! constraint): a crush of the structure in the car frame. The obstacle then
+//! A contact sample found inside a static obstacle, the ground or another
+//! car's hull is moved back to the surface (a hard, XPBD-style position
+//! constraint): a crush of the structure in the car frame. Contacts cannot be
+//! tunnelled: the sample's path over the substep, in the obstacle's frame,
+//! is cast against the shape, and a sample that entered this substep goes
+//! back to where it entered (never out through the far side of a thin post,
+//! whatever the speed); one already inside goes to the nearest surface
+//! point. Tangential motion along the surface is held back by Coulomb
+//! friction (at most `μ` times the normal correction), and the body feels
+//! the matching friction impulse. The obstacle then
 //! holds the point against the structure, so the force the structure exerts
 //! on the point in this substep (`m·Δx_solve/h²`, its component into the
 //! obstacle) is what the obstacle exerts on the car body, applied at the
@@ -13,6 +20,7 @@
 
 use glam::Vec3;
 use parry3d::math::Pose;
+use parry3d::query::Ray;
 use parry3d::shape::Shape;
 
 use super::motion::Motion;
@@ -22,8 +30,10 @@ use crate::solver::Deformable;
 pub(super) struct Target<'a> {
     /// The shape.
     pub(super) shape: &'a dyn Shape,
-    /// Its world pose in this substep.
+    /// Its world pose at the end of this substep.
     pub(super) pose: Pose,
+    /// Its world pose at the start of this substep.
+    pub(super) prev_pose: Pose,
     /// World AABB of the shape (quick reject).
     pub(super) min: Vec3,
     /// World AABB of the shape (quick reject).
@@ -37,6 +47,10 @@ const MAX_PUSH_OUT_M_S: f32 = 1.0;
 
 /// Depth below which a leftover penetration is ignored, m.
 const SLOP_M: f32 = 0.002;
+
+/// Coulomb friction coefficient between a car and what it hits (steel on
+/// concrete or steel).
+pub(super) const FRICTION: f32 = 0.5;
 
 /// An impulse the contact pass owes another car.
 pub(super) struct Reaction {
@@ -75,34 +89,64 @@ impl ContactSample {
     }
 }
 
-/// Projects every penetrating contact sample of `deform` out of the targets
+/// A target's pose in the car's frame.
+fn in_car_frame(motion: &Motion, pose: &Pose) -> Pose {
+    let inv_rot = motion.rot.inverse();
+    Pose::from_parts(
+        inv_rot * (pose.translation - motion.pos),
+        (inv_rot * pose.rotation).normalize(),
+    )
+}
+
+/// Where a sample that moved from `a0` to `a1` (the target's own frame,
+/// `a1` inside) belongs, and the surface normal there: the entry point of
+/// its path if it entered during the substep, else the nearest surface
+/// point.
+fn surface_point(shape: &dyn Shape, a0: Vec3, a1: Vec3) -> Option<(Vec3, Vec3)> {
+    let path = a1 - a0;
+    if path.length_squared() > 1e-12 && !shape.contains_local_point(a0) {
+        let ray = Ray::new(a0, path);
+        if let Some(hit) = shape.cast_local_ray_and_get_normal(&ray, 1.0, true) {
+            let n = hit.normal.normalize_or_zero();
+            if n != Vec3::ZERO {
+                return Some((a0 + path * hit.time_of_impact, n));
+            }
+        }
+    }
+    let proj = shape.project_local_point(a1, false);
+    if !proj.is_inside {
+        return None;
+    }
+    let n = (proj.point - a1).normalize_or_zero();
+    (n != Vec3::ZERO).then_some((proj.point, n))
+}
+
+/// Projects every penetrating contact sample of `deform` (whose car moved
+/// from `start` to `motion` over the substep) out of the targets
 /// (the correction shared by the sample's corners by inverse mass and
-/// barycentric weight, as XPBD does), then applies to `motion`, at every
-/// corrected point, the force that the structure exerted on it towards the
-/// obstacle. Returns the number of points corrected; impulses owed to other
-/// cars go to `reactions`.
+/// barycentric weight, as XPBD does; tangential slip limited by Coulomb
+/// friction), then applies to the body, at every corrected point, the force
+/// that the structure exerted on it towards the obstacle and the friction
+/// that opposes its sliding. Returns the number of points corrected;
+/// impulses owed to other cars go to `reactions`.
 pub(super) fn project_points(
     deform: &mut Deformable,
     samples: &[ContactSample],
+    start: &Motion,
     motion: &mut Motion,
     targets: &[&Target<'_>],
     h: f32,
     reactions: &mut Vec<Reaction>,
 ) -> u32 {
-    let before: Vec<Vec3> = deform.positions().to_vec();
-    let mut hit: Vec<Option<Option<usize>>> = vec![None; before.len()];
-    let inv_rot = motion.rot.inverse();
-    // Every target in the car frame, with its box there: samples are then
-    // rejected without a transform each.
-    let local_targets: Vec<(Pose, Vec3, Vec3)> = targets
+    // Every target in the car frame at both ends of the substep, with its
+    // box there: samples are then rejected without a transform each.
+    let local_targets: Vec<(Pose, Pose, Vec3, Vec3)> = targets
         .iter()
         .map(|t| {
-            let pose = Pose::from_parts(
-                inv_rot * (t.pose.translation - motion.pos),
-                (inv_rot * t.pose.rotation).normalize(),
-            );
-            let aabb = t.shape.compute_aabb(&pose);
-            (pose, aabb.mins, aabb.maxs)
+            let now = in_car_frame(motion, &t.pose);
+            let before = in_car_frame(start, &t.prev_pose);
+            let aabb = t.shape.compute_aabb(&now);
+            (now, before, aabb.mins, aabb.maxs)
         })
         .collect();
     let (lo, hi) = deform.positions().iter().fold(
@@ -111,28 +155,48 @@ pub(super) fn project_points(
     );
     if local_targets
         .iter()
-        .all(|(_, min, max)| min.cmpgt(hi).any() || max.cmplt(lo).any())
+        .all(|(_, _, min, max)| min.cmpgt(hi).any() || max.cmplt(lo).any())
     {
         return 0;
     }
+    let before: Vec<Vec3> = deform.positions().to_vec();
+    // Per point: the target it touched and the contact normal (car frame).
+    let mut hit: Vec<Option<(Option<usize>, Vec3)>> = vec![None; before.len()];
+    let at = |deform: &Deformable, sample: &ContactSample, prev: bool| {
+        sample.0.iter().fold(Vec3::ZERO, |acc, &(i, b)| {
+            let i = i as usize;
+            acc + if prev {
+                deform.previous(i)
+            } else {
+                deform.positions()[i]
+            } * b
+        })
+    };
     for sample in samples {
-        let mut local = sample.0.iter().fold(Vec3::ZERO, |acc, &(i, b)| {
-            acc + deform.positions()[i as usize] * b
-        });
-        for (t, (pose, min, max)) in targets.iter().zip(&local_targets) {
+        let mut local = at(deform, sample, false);
+        for (t, (now, then, min, max)) in targets.iter().zip(&local_targets) {
             if local.cmplt(*min).any() || local.cmpgt(*max).any() {
                 continue;
             }
-            // The cheap inside test first: most samples near an obstacle are
-            // outside it.
-            if !t.shape.contains_point(pose, local) {
+            let a1 = now.inverse_transform_point(local);
+            if !t.shape.contains_local_point(a1) {
                 continue;
             }
-            let proj = t.shape.project_point(pose, local, false);
-            if !proj.is_inside {
+            let a0 = then.inverse_transform_point(at(deform, sample, true));
+            let Some((surface, n)) = surface_point(t.shape, a0, a1) else {
                 continue;
-            }
-            let delta = proj.point - local;
+            };
+            let depth = (surface - a1).dot(n).max(0.0);
+            // Slip along the surface over the substep, in the target's frame:
+            // friction takes back as much of it as μ times the push allows.
+            let slip = (a1 - a0) - n * (a1 - a0).dot(n);
+            let slip_len = slip.length();
+            let hold = if slip_len > 0.0 {
+                -slip * ((FRICTION * depth).min(slip_len) / slip_len)
+            } else {
+                Vec3::ZERO
+            };
+            let delta = now.rotation * (n * depth + hold);
             let denom: f32 = sample
                 .0
                 .iter()
@@ -141,6 +205,7 @@ pub(super) fn project_points(
             if denom <= 0.0 {
                 continue;
             }
+            let normal = now.rotation * n;
             for &(i, b) in &sample.0 {
                 if b == 0.0 {
                     continue;
@@ -149,29 +214,39 @@ pub(super) fn project_points(
                 let share = b / deform.mass(i) / denom;
                 let p = deform.positions()[i] + delta * share;
                 deform.set_position(i, p);
-                hit[i] = Some(t.car);
+                hit[i] = Some((t.car, normal));
             }
-            local = proj.point;
+            local += delta;
         }
     }
     let mut touching = 0;
     for (i, target) in hit.iter().enumerate() {
-        let Some(car) = *target else { continue };
+        let Some((car, normal)) = *target else { continue };
         touching += 1;
-        let correction = motion.rot * (deform.positions()[i] - before[i]);
-        let len = correction.length();
-        if len <= 0.0 {
-            continue;
-        }
-        let n = correction / len;
+        let n = motion.rot * normal;
         let push = motion.rot * (before[i] - deform.predicted(i));
         let into = -push.dot(n);
         if into <= 0.0 {
             continue;
         }
         let at = motion.to_world(deform.positions()[i]);
-        let impulse = n * (deform.mass(i) * into / h);
-        motion.apply_impulse(impulse, at);
+        let normal_impulse = n * (deform.mass(i) * into / h);
+        motion.apply_impulse(normal_impulse, at);
+        let mut impulse = normal_impulse;
+        if car.is_none() {
+            // Coulomb friction against a static obstacle: oppose the body's
+            // sliding there, never beyond stopping it.
+            let v = motion.velocity_at(at);
+            let vt = v - n * v.dot(n);
+            let speed = vt.length();
+            if speed > 1e-6 {
+                let dir = vt / speed;
+                let stop = speed / motion.inv_effective_mass(dir, at);
+                let j = -dir * stop.min(FRICTION * normal_impulse.length());
+                motion.apply_impulse(j, at);
+                impulse += j;
+            }
+        }
         if let Some(car) = car {
             reactions.push(Reaction {
                 car,

@@ -3,6 +3,7 @@
 use glam::Vec3;
 use parry3d::bounding_volume::Aabb;
 use parry3d::math::Pose;
+use parry3d::shape::HalfSpace;
 use rapier3d::prelude::{QueryFilter, SharedShape};
 
 use super::contact::{self, Reaction, Target};
@@ -37,7 +38,13 @@ pub struct TickStats {
 struct Candidates {
     obstacles: Vec<usize>,
     cars: Vec<usize>,
+    /// The car's swept box reaches the ground.
+    ground: bool,
 }
+
+/// A car whose swept box comes this close to the ground tests its contact
+/// samples against it (a roof landing after a roll), m.
+const GROUND_MARGIN_M: f32 = 0.02;
 
 impl World {
     /// Advances the world by one tick.
@@ -198,6 +205,7 @@ impl World {
                 aabb.mins.min(aabb.mins + sweep) - grow,
                 aabb.maxs.max(aabb.maxs + sweep) + grow,
             );
+            out[i].ground = swept.mins.y < GROUND_MARGIN_M;
             for (_, collider) in query.intersect_aabb_conservative(swept) {
                 let data = collider.user_data;
                 let index = (data & u128::from(u64::MAX)) as usize;
@@ -295,9 +303,19 @@ impl World {
         let start: Vec<Motion> = motions.clone();
         let mut touched = vec![0u32; island.len()];
         let mut reactions: Vec<Reaction> = Vec::new();
+        let ground = HalfSpace::new(Vec3::Y);
+        let ground_target = || Target {
+            shape: &ground,
+            pose: Pose::IDENTITY,
+            prev_pose: Pose::IDENTITY,
+            min: Vec3::new(f32::MIN, f32::MIN, f32::MIN),
+            max: Vec3::new(f32::MAX, 0.0, f32::MAX),
+            car: None,
+        };
         let static_targets: Vec<Vec<Target<'_>>> = island
             .iter()
             .map(|&i| {
+                let ground = candidates[i].ground.then(ground_target);
                 candidates[i]
                     .obstacles
                     .iter()
@@ -307,17 +325,21 @@ impl World {
                         Target {
                             shape: col.shape(),
                             pose: *col.position(),
+                            prev_pose: *col.position(),
                             min,
                             max,
                             car: None,
                         }
                     })
+                    .chain(ground)
                     .collect()
             })
             .collect();
         let cars = &mut self.cars;
         let colliders = &self.physics.colliders;
+        let mut starts = motions.clone();
         for _ in 0..substeps {
+            starts.copy_from_slice(&motions);
             for (k, &i) in island.iter().enumerate() {
                 motions[k].advance(h);
                 cars[i].deform.predict(h);
@@ -331,10 +353,12 @@ impl World {
                     };
                     let shape = colliders[cars[j].collider].shape();
                     let pose = Pose::from_parts(motions[kj].pos, motions[kj].rot);
+                    let prev_pose = Pose::from_parts(starts[kj].pos, starts[kj].rot);
                     let aabb = shape.compute_aabb(&pose);
                     targets.push(Target {
                         shape,
                         pose,
+                        prev_pose,
                         min: aabb.mins,
                         max: aabb.maxs,
                         car: Some(kj),
@@ -347,6 +371,7 @@ impl World {
                 touched[k] += contact::project_points(
                     deform,
                     &car.model.contact_samples,
+                    &starts[k],
                     &mut motions[k],
                     &all,
                     h,
