@@ -41,7 +41,36 @@ fn builds_requested_level_of_detail() {
         // A closed triangulation of n points: 2n - 4 triangles, 3n - 6 edges.
         assert_eq!(cm.triangles.len(), 2 * n as usize - 4, "n={n}");
         assert_eq!(cm.edges.len(), 3 * n as usize - 6, "n={n}");
-        assert!(!cm.bends.is_empty());
+        // Three tetrahedra per surface triangle, each of positive volume,
+        // filling the shell between the surface and the inner layer.
+        assert_eq!(cm.tets.len(), 3 * cm.triangles.len(), "n={n}");
+        let nodes = cm.nodes();
+        let volume = |t: &[u32; 4]| {
+            let [a, b, c, d] = t.map(|i| nodes[i as usize]);
+            (b - a).dot((c - a).cross(d - a)) / 6.0
+        };
+        assert!(cm.tets.iter().all(|t| volume(t) > 0.0), "n={n}");
+        let shell: f32 = cm.tets.iter().map(volume).sum();
+        // The control hull's volume, as cones from the core to each triangle.
+        let hull: f32 = cm
+            .triangles
+            .iter()
+            .map(|t| {
+                let [a, b, c] = t.map(|i| cm.rest[i as usize] - cm.core);
+                a.dot(b.cross(c)) / 6.0
+            })
+            .sum();
+        let scale3 = crumple_shared::control::INNER_LAYER_SCALE.powi(3);
+        assert!(
+            (shell / (hull * (1.0 - scale3)) - 1.0).abs() < 1e-3,
+            "n={n}: shell volume {shell}, hull {hull}"
+        );
+        // Points evenly spread: no point carries 20x another's mass.
+        let (lo, hi) = cm
+            .mass
+            .iter()
+            .fold((f32::MAX, 0.0f32), |(lo, hi), &m| (lo.min(m), hi.max(m)));
+        assert!(hi / lo < 20.0, "n={n}: masses {lo}..{hi} kg");
         assert!(cm.core.length() < 0.05, "core {:?}", cm.core);
         // Outward winding.
         for t in &cm.triangles {

@@ -221,7 +221,9 @@ pub(super) fn project_points(
     }
     let mut touching = 0;
     for (i, target) in hit.iter().enumerate() {
-        let Some((car, normal)) = *target else { continue };
+        let Some((car, normal)) = *target else {
+            continue;
+        };
         touching += 1;
         let n = motion.rot * normal;
         let push = motion.rot * (before[i] - deform.predicted(i));

@@ -98,6 +98,10 @@ pub struct World {
     pub(super) obstacle_aabbs: Vec<(Vec3, Vec3)>,
     pub(super) obstacle_colliders: Vec<ColliderHandle>,
     pub(super) tick: u64,
+    /// Colliders were added since the broad phase's tree was last built: it
+    /// must be refreshed before the next query (a car spawned fast just in
+    /// front of a wall would otherwise pass it in its first tick).
+    pub(super) queries_stale: bool,
 }
 
 impl std::fmt::Debug for World {
@@ -137,6 +141,7 @@ impl World {
             obstacle_aabbs: Vec::new(),
             obstacle_colliders: Vec::new(),
             tick: 0,
+            queries_stale: true,
         })
     }
 
@@ -158,6 +163,7 @@ impl World {
             ));
         let handle = self.physics.insert_collider(collider, None);
         self.obstacles.push(obstacle);
+        self.queries_stale = true;
         self.obstacle_aabbs.push((aabb.mins, aabb.maxs));
         self.obstacle_colliders.push(handle);
         Ok(())
@@ -219,6 +225,7 @@ impl World {
             );
         }
         let n = model.control.len();
+        self.queries_stale = true;
         self.cars.push(Car {
             hull_points: model.control.rest.clone(),
             hull_age: 0,

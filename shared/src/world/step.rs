@@ -54,7 +54,8 @@ impl World {
     ///    theirs); wake cars asked to move;
     /// 2. wheels: ray-cast suspension, drive, brake and steer for cars whose
     ///    body is awake;
-    /// 3. broad phase: per awake car, obstacles and cars in its swept box;
+    /// 3. broad phase: per awake car, obstacles, cars and the ground in its
+    ///    swept box (the query tree refreshed first if colliders were added);
     /// 4. islands: cars that may touch each other are solved together;
     /// 5. deformation: substeps of predict, solve, contacts, finish and
     ///    bottoming per island, coupled to the car bodies;
@@ -105,6 +106,10 @@ impl World {
         }
 
         // 3. broad phase
+        if self.queries_stale {
+            self.physics.detect_collisions(&(), &());
+            self.queries_stale = false;
+        }
         let candidates = self.broad_phase(dt);
 
         // 4. islands
@@ -137,7 +142,13 @@ impl World {
             }
             // The hull follows the dent, but never below the undamaged
             // car's floor: a dent pushed downwards must not lift the car.
-            let floor = car.model.control.rest.iter().map(|p| p.y).fold(f32::INFINITY, f32::min);
+            let floor = car
+                .model
+                .control
+                .rest
+                .iter()
+                .map(|p| p.y)
+                .fold(f32::INFINITY, f32::min);
             let shape: Vec<Vec3> = car
                 .deform
                 .positions()

@@ -1,0 +1,140 @@
+//! The deformation model behaves as one physical body whatever the car's
+//! mass, and its contacts hold at any speed: crush does not depend on the
+//! mass (stiffness per unit mass), the dented collision hull neither lifts
+//! the car nor tips it over, and no control point passes through a wall or
+//! a post up to 300 km/h.
+
+#![allow(clippy::unwrap_used)] // tests unwrap what they set up
+
+use crumple_shared::mesh::default_car;
+use crumple_shared::scenario::{crash_model, crash_world, run_crash, Barrier, CrashConfig};
+use crumple_shared::world::{CarId, CarInput, World};
+use glam::Vec3;
+
+fn world_points(world: &World, car: CarId) -> Vec<Vec3> {
+    let s = world.snapshot(car).unwrap();
+    world
+        .deformable(car)
+        .unwrap()
+        .positions()
+        .iter()
+        .map(|p| s.position + s.rotation * *p)
+        .collect()
+}
+
+#[test]
+fn crush_does_not_depend_on_the_cars_mass() {
+    let crush = |mass_kg: f32| {
+        let cfg = CrashConfig {
+            speed_kmh: 56.0,
+            mass_kg,
+            ..CrashConfig::default()
+        };
+        run_crash(&default_car(), &cfg).unwrap().residual_crush_m
+    };
+    let (light, heavy) = (crush(870.0), crush(1570.0));
+    assert!(light > 0.3, "crush {light} m at 56 km/h");
+    assert!(
+        (light - heavy).abs() < 0.03 * light,
+        "870 kg: {light} m, 1570 kg: {heavy} m"
+    );
+}
+
+#[test]
+fn a_dented_car_neither_rises_nor_tips_over() {
+    let mesh = default_car();
+    let cfg = CrashConfig {
+        speed_kmh: 56.0,
+        ..CrashConfig::default()
+    };
+    let (mut world, car) = crash_world(crash_model(&mesh, &cfg).unwrap(), &cfg).unwrap();
+    // Settle on the wheels first (the car is spawned a little above them).
+    let height = |w: &World| w.snapshot(car).unwrap().position.y;
+    let mut before = f32::NAN;
+    let mut worst_tilt = 0.0f32;
+    for tick in 0..600 {
+        let input = if tick < 180 {
+            CarInput::default()
+        } else {
+            CarInput {
+                brake: 1.0,
+                ..CarInput::default()
+            }
+        };
+        world.step(&[(car, input)]);
+        if tick == 5 {
+            before = height(&world);
+        }
+        let up = world.snapshot(car).unwrap().rotation * Vec3::Y;
+        worst_tilt = worst_tilt.max(up.angle_between(Vec3::Y).to_degrees());
+    }
+    let after = height(&world);
+    let crush = world
+        .damage(car)
+        .unwrap()
+        .points()
+        .iter()
+        .map(|q| q.to_metres().length())
+        .fold(0.0f32, f32::max);
+    assert!(crush > 0.3, "the crash dented the car by {crush} m");
+    assert!(
+        (after - before).abs() < 0.05,
+        "body height {before} m before, {after} m after the crash"
+    );
+    assert!(worst_tilt < 45.0, "tilted {worst_tilt} degrees");
+}
+
+fn no_tunnelling(barrier: Barrier, speed_kmh: f32) {
+    let mesh = default_car();
+    let cfg = CrashConfig {
+        speed_kmh,
+        barrier,
+        ..CrashConfig::default()
+    };
+    let model = crash_model(&mesh, &cfg).unwrap();
+    let face = model.bounds.1.x + cfg.gap_m;
+    let (mut world, car) = crash_world(model, &cfg).unwrap();
+    for tick in 0..90 {
+        world.step(&[(car, CarInput::default())]);
+        for (i, p) in world_points(&world, car).iter().enumerate() {
+            assert!(p.is_finite(), "{speed_kmh} km/h: point {i} not finite");
+            match barrier {
+                // The wall is 1 m thick: a point may not be inside it by
+                // more than a few cm at the end of a tick, nor beyond it.
+                Barrier::Wall => assert!(
+                    p.x < face + 0.05,
+                    "{speed_kmh} km/h, tick {tick}: point {i} at x {} m, wall face at {face} m",
+                    p.x
+                ),
+                Barrier::Pole { radius_m, offset_m } => {
+                    let axis = Vec3::new(face + radius_m, p.y, offset_m);
+                    let r = p.distance(axis);
+                    assert!(
+                        r > radius_m - 0.05,
+                        "{speed_kmh} km/h, tick {tick}: point {i} {r} m from the post's axis"
+                    );
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn no_point_passes_through_a_wall_up_to_300_kmh() {
+    for v in [100.0, 200.0, 300.0] {
+        no_tunnelling(Barrier::Wall, v);
+    }
+}
+
+#[test]
+fn no_point_passes_through_a_post_up_to_300_kmh() {
+    for v in [56.0, 100.0, 200.0, 300.0] {
+        no_tunnelling(
+            Barrier::Pole {
+                radius_m: 0.15,
+                offset_m: 0.0,
+            },
+            v,
+        );
+    }
+}
