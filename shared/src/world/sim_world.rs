@@ -98,9 +98,9 @@ pub struct World {
     pub(super) obstacle_aabbs: Vec<(Vec3, Vec3)>,
     pub(super) obstacle_colliders: Vec<ColliderHandle>,
     pub(super) tick: u64,
-    /// Colliders were added since the broad phase's tree was last built: it
-    /// must be refreshed before the next query (a car spawned fast just in
-    /// front of a wall would otherwise pass it in its first tick).
+    /// Colliders were added since rapier last built its query tree: the
+    /// broad phase must scan them itself (a car spawned fast just in front
+    /// of a wall would otherwise pass it in its first tick).
     pub(super) queries_stale: bool,
 }
 

@@ -55,7 +55,8 @@ impl World {
     /// 2. wheels: ray-cast suspension, drive, brake and steer for cars whose
     ///    body is awake;
     /// 3. broad phase: per awake car, obstacles, cars and the ground in its
-    ///    swept box (the query tree refreshed first if colliders were added);
+    ///    swept box (by a linear scan while colliders added since the last
+    ///    step are not yet in rapier's query tree);
     /// 4. islands: cars that may touch each other are solved together;
     /// 5. deformation: substeps of predict, solve, contacts, finish and
     ///    bottoming per island, coupled to the car bodies;
@@ -106,10 +107,6 @@ impl World {
         }
 
         // 3. broad phase
-        if self.queries_stale {
-            self.physics.detect_collisions(&(), &());
-            self.queries_stale = false;
-        }
         let candidates = self.broad_phase(dt);
 
         // 4. islands
@@ -120,8 +117,9 @@ impl World {
             self.solve_island(island, &candidates, &mut stats);
         }
 
-        // 6. rigid bodies
+        // 6. rigid bodies (this also refreshes the query tree)
         self.physics.step();
+        self.queries_stale = false;
 
         // 7. hulls
         for car in &mut self.cars {
@@ -217,8 +215,20 @@ impl World {
                 aabb.maxs.max(aabb.maxs + sweep) + grow,
             );
             out[i].ground = swept.mins.y < GROUND_MARGIN_M;
-            for (_, collider) in query.intersect_aabb_conservative(swept) {
-                let data = collider.user_data;
+            let found: Vec<u128> = if self.queries_stale {
+                self.physics
+                    .colliders
+                    .iter()
+                    .filter(|(_, c)| overlaps_aabb(c.compute_aabb(), swept))
+                    .map(|(_, c)| c.user_data)
+                    .collect()
+            } else {
+                query
+                    .intersect_aabb_conservative(swept)
+                    .map(|(_, c)| c.user_data)
+                    .collect()
+            };
+            for data in found {
                 let index = (data & u128::from(u64::MAX)) as usize;
                 if data >> 64 == KIND_OBSTACLE >> 64 {
                     if overlaps(self.obstacle_aabbs[index], swept) {
@@ -422,4 +432,8 @@ impl World {
 
 fn overlaps((min, max): (Vec3, Vec3), b: Aabb) -> bool {
     min.cmple(b.maxs).all() && max.cmpge(b.mins).all()
+}
+
+fn overlaps_aabb(a: Aabb, b: Aabb) -> bool {
+    overlaps((a.mins, a.maxs), b)
 }
