@@ -49,6 +49,11 @@ pub struct Tet {
     pub broken: bool,
 }
 
+/// `x > min`, false for NaN.
+fn above(x: f32, min: f32) -> bool {
+    x > min
+}
+
 /// Edge vectors of four points from the first, as matrix columns.
 fn edges(x: [Vec3; 4]) -> Mat3 {
     Mat3::from_cols(x[1] - x[0], x[2] - x[0], x[3] - x[0])
@@ -69,18 +74,18 @@ fn cholesky(g: Mat3) -> Option<Mat3> {
     let (g11, g12, g13) = (g.x_axis.x, g.y_axis.x, g.z_axis.x);
     let (g22, g23, g33) = (g.y_axis.y, g.z_axis.y, g.z_axis.z);
     let r11 = g11.sqrt();
-    if !(r11 > 1e-6) {
+    if !above(r11, 1e-6) {
         return None;
     }
     let (r12, r13) = (g12 / r11, g13 / r11);
     let d22 = g22 - r12 * r12;
-    if !(d22 > 1e-12) {
+    if !above(d22, 1e-12) {
         return None;
     }
     let r22 = d22.sqrt();
     let r23 = (g23 - r12 * r13) / r22;
     let d33 = g33 - r13 * r13 - r23 * r23;
-    if !(d33 > 1e-12) {
+    if !above(d33, 1e-12) {
         return None;
     }
     Some(Mat3::from_cols(
@@ -95,7 +100,7 @@ impl Tet {
     /// of mass `mass_kg` and material `m`; `None` if it is degenerate.
     pub fn new(nodes: [u32; 4], x: [Vec3; 4], mass_kg: f32, m: &Material) -> Option<Self> {
         let rest = edges(x);
-        if !(rest.determinant() > 1e-9) || !(mass_kg > 0.0) {
+        if !above(rest.determinant(), 1e-9) || !above(mass_kg, 0.0) {
             return None;
         }
         Some(Self {
@@ -141,7 +146,7 @@ impl Tet {
     ) {
         let idx = self.nodes.map(|i| i as usize);
         let w = idx.map(|i| inv_mass[i]);
-        for k in 0..2 {
+        for (k, lambda) in lambda.iter_mut().enumerate() {
             let x = idx.map(|i| pos[i]);
             let f = edges(x) * self.rest_inv;
             let (c, p, compliance) = if k == 0 {
@@ -164,12 +169,12 @@ impl Tet {
                 g.z_axis,
             ];
             let wsum: f32 = (0..4).map(|i| w[i] * grads[i].length_squared()).sum();
-            if !(wsum > 1e-12) {
+            if !above(wsum, 1e-12) {
                 continue;
             }
             let alpha = compliance * inv_h2;
             let dl = match pbd {
-                None => (-c - alpha * lambda[k]) / (wsum + alpha),
+                None => (-c - alpha * *lambda) / (wsum + alpha),
                 Some(iters) => {
                     let s0 = (wsum / alpha).min(1.0);
                     let s = if iters <= 1 {
@@ -183,7 +188,7 @@ impl Tet {
             if !dl.is_finite() {
                 continue;
             }
-            lambda[k] += dl;
+            *lambda += dl;
             for i in 0..4 {
                 pos[idx[i]] += grads[i] * (w[i] * dl);
             }
@@ -200,7 +205,7 @@ impl Tet {
             (e.x_axis.length_squared() + e.y_axis.length_squared() + e.z_axis.length_squared())
                 .sqrt();
         let limit = self.yield_strain + self.hardening * self.plastic_strain;
-        if !(norm > limit) {
+        if !above(norm, limit) {
             return;
         }
         let phi = 1.0 - limit / norm;
