@@ -3,6 +3,7 @@
 use glam::Vec3;
 use parry3d::bounding_volume::Aabb;
 use parry3d::math::Pose;
+use parry3d::shape::HalfSpace;
 use rapier3d::prelude::{QueryFilter, SharedShape};
 
 use super::contact::{self, Reaction, Target};
@@ -37,7 +38,13 @@ pub struct TickStats {
 struct Candidates {
     obstacles: Vec<usize>,
     cars: Vec<usize>,
+    /// The car's swept box reaches the ground.
+    ground: bool,
 }
+
+/// A car whose swept box comes this close to the ground tests its contact
+/// samples against it (a roof landing after a roll), m.
+const GROUND_MARGIN_M: f32 = 0.02;
 
 impl World {
     /// Advances the world by one tick.
@@ -47,7 +54,9 @@ impl World {
     ///    theirs); wake cars asked to move;
     /// 2. wheels: ray-cast suspension, drive, brake and steer for cars whose
     ///    body is awake;
-    /// 3. broad phase: per awake car, obstacles and cars in its swept box;
+    /// 3. broad phase: per awake car, obstacles, cars and the ground in its
+    ///    swept box (by a linear scan while colliders added since the last
+    ///    step are not yet in rapier's query tree);
     /// 4. islands: cars that may touch each other are solved together;
     /// 5. deformation: substeps of predict, solve, contacts, finish and
     ///    bottoming per island, coupled to the car bodies;
@@ -108,8 +117,9 @@ impl World {
             self.solve_island(island, &candidates, &mut stats);
         }
 
-        // 6. rigid bodies
+        // 6. rigid bodies (this also refreshes the query tree)
         self.physics.step();
+        self.queries_stale = false;
 
         // 7. hulls
         for car in &mut self.cars {
@@ -128,7 +138,22 @@ impl World {
             if !moved {
                 continue;
             }
-            if let Some(hull) = SharedShape::convex_hull(car.deform.positions()) {
+            // The hull follows the dent, but never below the undamaged
+            // car's floor: a dent pushed downwards must not lift the car.
+            let floor = car
+                .model
+                .control
+                .rest
+                .iter()
+                .map(|p| p.y)
+                .fold(f32::INFINITY, f32::min);
+            let shape: Vec<Vec3> = car
+                .deform
+                .positions()
+                .iter()
+                .map(|p| Vec3::new(p.x, p.y.max(floor), p.z))
+                .collect();
+            if let Some(hull) = SharedShape::convex_hull(&shape) {
                 self.physics.colliders[car.collider].set_shape(hull);
                 car.hull_points.copy_from_slice(car.deform.positions());
                 car.hull_age = 0;
@@ -189,8 +214,21 @@ impl World {
                 aabb.mins.min(aabb.mins + sweep) - grow,
                 aabb.maxs.max(aabb.maxs + sweep) + grow,
             );
-            for (_, collider) in query.intersect_aabb_conservative(swept) {
-                let data = collider.user_data;
+            out[i].ground = swept.mins.y < GROUND_MARGIN_M;
+            let found: Vec<u128> = if self.queries_stale {
+                self.physics
+                    .colliders
+                    .iter()
+                    .filter(|(_, c)| overlaps_aabb(c.compute_aabb(), swept))
+                    .map(|(_, c)| c.user_data)
+                    .collect()
+            } else {
+                query
+                    .intersect_aabb_conservative(swept)
+                    .map(|(_, c)| c.user_data)
+                    .collect()
+            };
+            for data in found {
                 let index = (data & u128::from(u64::MAX)) as usize;
                 if data >> 64 == KIND_OBSTACLE >> 64 {
                     if overlaps(self.obstacle_aabbs[index], swept) {
@@ -275,15 +313,30 @@ impl World {
             .iter()
             .map(|m| m.max_point_speed(radius))
             .fold(0.0f32, f32::max);
-        let needed = (fastest * dt / sim.max_substep_travel_m).ceil() as u32;
-        let substeps = needed.clamp(sim.substeps, sim.max_substeps);
+        let travel = (fastest * dt / sim.max_substep_travel_m).ceil() as u32;
+        let stable = island
+            .iter()
+            .map(|&i| self.cars[i].deform.stable_substep_s(&sim))
+            .fold(f32::INFINITY, f32::min);
+        let stiff = (dt / stable).ceil().min(sim.max_substeps as f32) as u32;
+        let substeps = travel.max(stiff).clamp(sim.substeps, sim.max_substeps);
         let h = dt / substeps as f32;
         let start: Vec<Motion> = motions.clone();
         let mut touched = vec![0u32; island.len()];
         let mut reactions: Vec<Reaction> = Vec::new();
+        let ground = HalfSpace::new(Vec3::Y);
+        let ground_target = || Target {
+            shape: &ground,
+            pose: Pose::IDENTITY,
+            prev_pose: Pose::IDENTITY,
+            min: Vec3::new(f32::MIN, f32::MIN, f32::MIN),
+            max: Vec3::new(f32::MAX, 0.0, f32::MAX),
+            car: None,
+        };
         let static_targets: Vec<Vec<Target<'_>>> = island
             .iter()
             .map(|&i| {
+                let ground = candidates[i].ground.then(ground_target);
                 candidates[i]
                     .obstacles
                     .iter()
@@ -293,17 +346,21 @@ impl World {
                         Target {
                             shape: col.shape(),
                             pose: *col.position(),
+                            prev_pose: *col.position(),
                             min,
                             max,
                             car: None,
                         }
                     })
+                    .chain(ground)
                     .collect()
             })
             .collect();
         let cars = &mut self.cars;
         let colliders = &self.physics.colliders;
+        let mut starts = motions.clone();
         for _ in 0..substeps {
+            starts.copy_from_slice(&motions);
             for (k, &i) in island.iter().enumerate() {
                 motions[k].advance(h);
                 cars[i].deform.predict(h);
@@ -317,10 +374,12 @@ impl World {
                     };
                     let shape = colliders[cars[j].collider].shape();
                     let pose = Pose::from_parts(motions[kj].pos, motions[kj].rot);
+                    let prev_pose = Pose::from_parts(starts[kj].pos, starts[kj].rot);
                     let aabb = shape.compute_aabb(&pose);
                     targets.push(Target {
                         shape,
                         pose,
+                        prev_pose,
                         min: aabb.mins,
                         max: aabb.maxs,
                         car: Some(kj),
@@ -333,6 +392,7 @@ impl World {
                 touched[k] += contact::project_points(
                     deform,
                     &car.model.contact_samples,
+                    &starts[k],
                     &mut motions[k],
                     &all,
                     h,
@@ -372,4 +432,8 @@ impl World {
 
 fn overlaps((min, max): (Vec3, Vec3), b: Aabb) -> bool {
     min.cmple(b.maxs).all() && max.cmpge(b.mins).all()
+}
+
+fn overlaps_aabb(a: Aabb, b: Aabb) -> bool {
+    overlaps((a.mins, a.maxs), b)
 }
