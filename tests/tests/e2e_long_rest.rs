@@ -22,8 +22,8 @@ async fn e2e_rehit_after_a_rest_longer_than_the_ack_window_and_a_late_join_durin
             drive_s: 3.0,
             rest_s: 5.5,
         });
-        args.ai_seconds = 10.5;
-        args.max_ticks = 29 * 60;
+        args.ai_seconds = 11.5;
+        args.max_ticks = 15 * 120;
         let window_s = SessionParams::default().keyframe_after_ticks as f64 / 120.0;
         assert!(window_s < 5.5);
         let server = crumple_server::start(args).await.unwrap();
@@ -32,12 +32,12 @@ async fn e2e_rehit_after_a_rest_longer_than_the_ack_window_and_a_late_join_durin
             pin: pin_of(&server),
             token: String::new(),
             bots: 1,
-            seconds: 14.0,
+            seconds: 14.5,
             late_join_after: Some(5.0),
             impair: None,
             seed: 9,
             // The bots never drive: the AI's crashes are the test.
-            settle_s: 14.0,
+            settle_s: 14.5,
             normals: false,
         };
         let mut report = run_swarm(cfg).await.unwrap();
