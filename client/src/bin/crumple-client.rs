@@ -226,17 +226,25 @@ async fn run(cmd: Cmd) -> Result<ExitCode, String> {
                 // after the bots: wait for it a while.
                 let deadline = std::time::Instant::now() + Duration::from_secs(EXPECT_WAIT_S);
                 let expected = loop {
-                    let text =
-                        std::fs::read_to_string(p).map_err(|e| format!("{}: {e}", p.display()))?;
-                    match Expected::parse(&text) {
-                        Ok(e) => break e,
-                        Err(e) if std::time::Instant::now() >= deadline => {
-                            return Err(format!("{}: {e}", p.display()))
-                        }
+                    let parsed = std::fs::read_to_string(p)
+                        .map_err(|e| e.to_string())
+                        .and_then(|t| Expected::parse(&t).map_err(|e| e.to_string()));
+                    match parsed {
+                        Ok(e) => break Ok(e),
+                        Err(e) if std::time::Instant::now() >= deadline => break Err(e),
                         Err(_) => tokio::time::sleep(Duration::from_millis(200)).await,
                     }
                 };
-                expected.check(&mut report);
+                match expected {
+                    Ok(e) => e.check(&mut report),
+                    // The report is still written; the run fails.
+                    Err(e) => {
+                        report.all_converged = false;
+                        report
+                            .problems
+                            .push(format!("--expect {}: {e}", p.display()));
+                    }
+                }
             }
             let json = serde_json::to_string_pretty(&report).map_err(|e| e.to_string())?;
             match &a.report {
@@ -254,6 +262,32 @@ async fn run(cmd: Cmd) -> Result<ExitCode, String> {
             } else {
                 ExitCode::from(2)
             })
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+    use super::*;
+
+    #[test]
+    fn seconds_must_be_positive_and_finite() {
+        for bad in ["0", "-1", "nan", "inf", "-inf", "x", ""] {
+            assert!(positive_seconds(bad).is_err(), "{bad:?}");
+        }
+        assert_eq!(positive_seconds("2.5").unwrap(), 2.5);
+        for bad in ["0", "nan", "inf"] {
+            let r = Cli::try_parse_from([
+                "crumple-client",
+                "bot",
+                "--server",
+                "x:1",
+                "--insecure",
+                "--seconds",
+                bad,
+            ]);
+            assert!(r.is_err(), "--seconds {bad}");
         }
     }
 }
