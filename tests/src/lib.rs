@@ -25,9 +25,13 @@ pub fn test_args() -> ServerArgs {
     a
 }
 
-/// The pin of a running server.
+/// The pin of a running server. Never falls back to an unpinned
+/// connection: a fingerprint that does not parse fails the test.
 pub fn pin_of(server: &ServerHandle) -> Pin {
-    Pin::from_hex(&server.cert_sha256).unwrap_or(Pin::Insecure)
+    match Pin::from_hex(&server.cert_sha256) {
+        Ok(p) => p,
+        Err(e) => panic!("server fingerprint {:?}: {e}", server.cert_sha256),
+    }
 }
 
 /// A hand-driven client: its connection, stream and session, welcomed.
