@@ -1,7 +1,9 @@
 //! crumple-shared: the deterministic vehicle-damage core that the server and
 //! every client run.
 //!
-//! What it does: loads and validates render meshes ([`mesh`]), builds a car's
+//! What it does: loads car assets (description files, Trigger Rally
+//! `.vehicle` files, bare meshes) into car models ([`asset`]), loads and
+//! validates render meshes ([`mesh`]), builds a car's
 //! coarse control mesh from its convex hull ([`control`]), deforms it with
 //! position-based dynamics with elastic and plastic ranges ([`solver`]),
 //! rebuilds the high-detail mesh with inverse-distance skinning in integer
@@ -16,6 +18,7 @@
 //! Networking, configuration and logging live in `crumple-server` and
 //! `crumple-client`.
 
+pub mod asset;
 pub mod auth;
 pub mod codec;
 pub mod control;

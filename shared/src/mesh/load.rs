@@ -67,6 +67,33 @@ pub(super) fn check_memory_size(
 /// matched case-insensitively. Files larger than
 /// [`MeshLimits::max_file_bytes`] are refused before reading.
 pub fn load_mesh(path: &Path, opts: &LoadOptions) -> Result<RenderMesh, MeshError> {
+    let parsed = parse_file(path, &opts.limits)?;
+    finish(parsed.positions, parsed.triangles, opts)
+}
+
+/// Reads a mesh file like [`load_mesh`] but returns the source data as it
+/// is (source axes and units, not recentred, not yet validated) with the
+/// part each vertex comes from, for callers that convert the frame
+/// themselves ([`crate::asset`]) and then validate with [`RenderMesh::new`].
+pub fn load_mesh_raw(path: &Path, limits: &MeshLimits) -> Result<RawMesh, MeshError> {
+    let parsed = parse_file(path, limits)?;
+    if parsed.positions.len() > limits.max_vertices as usize {
+        return Err(MeshError::TooManyVertices {
+            count: parsed.positions.len(),
+            limit: limits.max_vertices,
+        });
+    }
+    Ok(RawMesh {
+        positions: parsed.positions,
+        triangles: parsed.triangles,
+        parts: MeshParts {
+            parts: parsed.parts,
+            vertex_part: parsed.vertex_part,
+        },
+    })
+}
+
+fn parse_file(path: &Path, limits: &MeshLimits) -> Result<Parsed, MeshError> {
     let ext = path
         .extension()
         .and_then(|e| e.to_str())
@@ -80,12 +107,86 @@ pub fn load_mesh(path: &Path, opts: &LoadOptions) -> Result<RenderMesh, MeshErro
             })
         }
     };
-    let bytes = read_limited(path, opts.limits.max_file_bytes)?;
-    let (positions, triangles) = match format {
-        Format::Obj => load_obj::parse(&bytes, path)?,
-        Format::Gltf => load_gltf::parse(&bytes, path, path.parent(), &opts.limits)?,
-    };
-    finish(positions, triangles, opts)
+    let bytes = read_limited(path, limits.max_file_bytes)?;
+    match format {
+        Format::Obj => load_obj::parse(&bytes, path),
+        Format::Gltf => load_gltf::parse(&bytes, path, path.parent(), limits),
+    }
+}
+
+/// Mesh data as read from a file, before frame conversion and validation.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct RawMesh {
+    /// Vertex positions in the source frame and units.
+    pub positions: Vec<Vec3>,
+    /// Triangles (indices not yet checked against `positions`).
+    pub triangles: Vec<[u32; 3]>,
+    /// Which part each vertex belongs to.
+    pub parts: MeshParts,
+}
+
+/// One part of a source mesh: an OBJ object/group with one material, or a
+/// glTF primitive.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct MeshPart {
+    /// Its names: for OBJ the `o`/`g` name and the `usemtl` material name;
+    /// for glTF the node, mesh and material names (those that are set).
+    pub names: Vec<String>,
+}
+
+/// The parts of a mesh and the part of each vertex.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct MeshParts {
+    /// The parts, in file order.
+    pub parts: Vec<MeshPart>,
+    /// Index into `parts` of each vertex.
+    pub vertex_part: Vec<u32>,
+}
+
+impl MeshParts {
+    /// Whether vertex `v` belongs to a part with the name `name`.
+    pub fn vertex_has_name(&self, v: usize, name: &str) -> bool {
+        self.vertex_part
+            .get(v)
+            .and_then(|&p| self.parts.get(p as usize))
+            .is_some_and(|p| p.names.iter().any(|n| n == name))
+    }
+
+    /// Whether any part has the name `name`.
+    pub fn has_name(&self, name: &str) -> bool {
+        self.parts.iter().any(|p| p.names.iter().any(|n| n == name))
+    }
+
+    /// Every distinct part name, sorted.
+    pub fn names(&self) -> Vec<String> {
+        let mut v: Vec<String> = self
+            .parts
+            .iter()
+            .flat_map(|p| p.names.iter().cloned())
+            .collect();
+        v.sort();
+        v.dedup();
+        v
+    }
+}
+
+/// What a format parser returns: merged positions and triangles and the
+/// part of each vertex.
+#[derive(Debug, Default)]
+pub(super) struct Parsed {
+    pub(super) positions: Vec<Vec3>,
+    pub(super) triangles: Vec<[u32; 3]>,
+    pub(super) parts: Vec<MeshPart>,
+    pub(super) vertex_part: Vec<u32>,
+}
+
+impl Parsed {
+    /// Records that the vertices added since the last part belong to `part`.
+    pub(super) fn add_part(&mut self, part: MeshPart) {
+        let index = self.parts.len() as u32;
+        self.parts.push(part);
+        self.vertex_part.resize(self.positions.len(), index);
+    }
 }
 
 enum Format {

@@ -18,8 +18,8 @@ use glam::Vec3;
 use gltf::accessor::{DataType, Dimensions};
 use gltf::mesh::Mode;
 
-use super::load::{check_memory_size, finish, guard, LoadOptions};
-use super::{MeshError, MeshLimits, RenderMesh};
+use super::load::{check_memory_size, finish, guard, LoadOptions, Parsed};
+use super::{MeshError, MeshLimits, MeshPart, RenderMesh};
 
 /// Deepest node nesting accepted.
 const MAX_NODE_DEPTH: usize = 256;
@@ -41,19 +41,20 @@ const IDENTITY: Mat = [
 /// the path `<memory>`.
 pub fn load_gltf_bytes(bytes: &[u8], opts: &LoadOptions) -> Result<RenderMesh, MeshError> {
     let path = check_memory_size(bytes, opts)?;
-    let (positions, triangles) = parse(bytes, path, None, &opts.limits)?;
-    finish(positions, triangles, opts)
+    let parsed = parse(bytes, path, None, &opts.limits)?;
+    finish(parsed.positions, parsed.triangles, opts)
 }
 
 /// Parses glTF data into merged positions and triangles (not yet
-/// validated). `base` is the directory for external buffers (`None`: only
-/// embedded buffers are allowed).
+/// validated) and the part of each vertex (one part per primitive, named by
+/// its node, mesh and material names). `base` is the directory for external
+/// buffers (`None`: only embedded buffers are allowed).
 pub(super) fn parse(
     bytes: &[u8],
     path: &Path,
     base: Option<&Path>,
     limits: &MeshLimits,
-) -> Result<(Vec<Vec3>, Vec<[u32; 3]>), MeshError> {
+) -> Result<Parsed, MeshError> {
     guard(path, "glTF", || parse_unguarded(bytes, path, base, limits))
 }
 
@@ -62,7 +63,7 @@ fn parse_unguarded(
     path: &Path,
     base: Option<&Path>,
     limits: &MeshLimits,
-) -> Result<(Vec<Vec3>, Vec<[u32; 3]>), MeshError> {
+) -> Result<Parsed, MeshError> {
     let gltf_err = |source| MeshError::Gltf {
         path: path.to_path_buf(),
         source,
@@ -106,6 +107,12 @@ fn parse_unguarded(
                 if primitive.mode() == Mode::Triangles {
                     out.add_primitive(&primitive, &world, &buffers, limits)
                         .map_err(unsupported)?;
+                    let names = [node.name(), mesh.name(), primitive.material().name()]
+                        .into_iter()
+                        .flatten()
+                        .map(str::to_owned)
+                        .collect();
+                    out.parsed.add_part(MeshPart { names });
                 }
             }
         }
@@ -115,7 +122,7 @@ fn parse_unguarded(
             stack.push((child, world, depth + 1));
         }
     }
-    Ok((out.positions, out.triangles))
+    Ok(out.parsed)
 }
 
 /// Refuses declared or external buffers that would take the total over the
@@ -153,8 +160,7 @@ fn check_buffer_sizes(
 
 #[derive(Default)]
 struct Collected {
-    positions: Vec<Vec3>,
-    triangles: Vec<[u32; 3]>,
+    parsed: Parsed,
 }
 
 impl Collected {
@@ -170,22 +176,23 @@ impl Collected {
         };
         check_accessor(&pos_acc, &[DataType::F32], Dimensions::Vec3, buffers)?;
         let count = pos_acc.count();
-        let total = self.positions.len().saturating_add(count);
+        let total = self.parsed.positions.len().saturating_add(count);
         if total > limits.max_vertices as usize {
             return Err(format!(
                 "more than the limit of {} vertices",
                 limits.max_vertices
             ));
         }
-        let base = u32::try_from(self.positions.len())
+        let base = u32::try_from(self.parsed.positions.len())
             .map_err(|_| "too many vertices for 32-bit indices".to_string())?;
         let reader = primitive.reader(|b| buffers.get(b.index()).map(|d| d.0.as_slice()));
         let positions = reader
             .read_positions()
             .ok_or_else(|| "POSITION data cannot be read".to_string())?;
-        self.positions
+        self.parsed
+            .positions
             .extend(positions.map(|p| transform_point(world, p)));
-        if self.positions.len() != total {
+        if self.parsed.positions.len() != total {
             return Err("POSITION accessor holds fewer items than its count".into());
         }
 
@@ -198,7 +205,8 @@ impl Collected {
                 ));
             }
             let [a, b, c] = t.map(|i| base + i);
-            this.triangles
+            this.parsed
+                .triangles
                 .push(if flip { [a, c, b] } else { [a, b, c] });
             Ok(())
         };

@@ -5,6 +5,8 @@
 //! coordinates, indices in range, at least one triangle, non-degenerate.
 //!
 //! - [`load_mesh`] reads `.obj`, `.gltf` and `.glb` files ([`LoadOptions`]);
+//!   [`load_mesh_raw`] reads one in its source frame with the named part
+//!   (object, group, material) of each vertex, for material zones;
 //!   [`load_obj_bytes`] and [`load_gltf_bytes`] parse in-memory data.
 //! - [`default_car`] generates the built-in car in code.
 //! - [`RenderMesh::subdivided`] and [`RenderMesh::subdivided_to`] refine a
@@ -22,7 +24,7 @@ pub mod validate;
 
 pub use default_car::{default_car, DEFAULT_CAR_MASS_KG};
 pub use error::{Degeneracy, MeshError};
-pub use load::{load_mesh, LoadOptions, UpAxis};
+pub use load::{load_mesh, load_mesh_raw, LoadOptions, MeshPart, MeshParts, RawMesh, UpAxis};
 pub use load_gltf::load_gltf_bytes;
 pub use load_obj::load_obj_bytes;
 pub use render_mesh::RenderMesh;

@@ -1,18 +1,22 @@
 //! A car model: what every car of one kind shares (control mesh, materials,
 //! mass, wheel layout), built once from a render mesh.
+//!
+//! Each model carries its own asset id (the name clients look its mesh up
+//! by) and the digest of its render mesh. Materials per control point come
+//! from material zones ([`ZoneSet`]); [`CarModel::new`] uses the default
+//! zones. Loading car files is [`crate::asset`]'s job, not this module's.
+
+use std::sync::OnceLock;
 
 use glam::Vec3;
 
 use super::contact::ContactSample;
 use super::WorldError;
+use crate::asset::ZoneSet;
 use crate::control::{ControlMesh, ControlParams};
 use crate::digest::Digest;
-use crate::mesh::RenderMesh;
+use crate::mesh::{default_car, MeshParts, RenderMesh};
 use crate::solver::{MaterialId, MaterialTable};
-
-/// Length of the plastic bumper zone at each end of the car, as a fraction of
-/// its length.
-const BUMPER_FRACTION: f32 = 0.06;
 
 /// Shared, immutable description of one kind of car.
 #[derive(Clone, Debug, PartialEq)]
@@ -33,18 +37,69 @@ pub struct CarModel {
     /// ([`RenderMesh::digest`]).
     pub mesh_digest: Digest,
     /// Name of the render-mesh asset that clients load for this model
-    /// ([`DEFAULT_ASSET`] unless the server says otherwise).
+    /// ([`DEFAULT_ASSET`] for the embedded default car).
     pub asset: String,
 }
 
 /// Asset name of the embedded default car.
 pub const DEFAULT_ASSET: &str = "default-car";
 
+/// Digest of the embedded default car's mesh (computed once).
+pub fn default_car_digest() -> Digest {
+    static DIGEST: OnceLock<Digest> = OnceLock::new();
+    *DIGEST.get_or_init(|| default_car().digest())
+}
+
+/// The asset id [`CarModel::new`] gives a mesh: [`DEFAULT_ASSET`] for the
+/// embedded default car, else `mesh-<digest>`.
+pub fn asset_name_of(mesh_digest: Digest) -> String {
+    if mesh_digest == default_car_digest() {
+        DEFAULT_ASSET.to_owned()
+    } else {
+        format!("mesh-{mesh_digest}")
+    }
+}
+
 impl CarModel {
-    /// Builds the model of a render mesh with `points` control points.
-    /// Control points in the lower front- and rear-most [`BUMPER_FRACTION`]
-    /// of the length get the plastic bumper material, the rest steel.
+    /// Builds the model of a render mesh with `points` control points and
+    /// the default zones ([`ZoneSet::default`]: bumper on the lower half of
+    /// the front- and rear-most 6 % of the length, the rest steel). Its
+    /// asset id is [`asset_name_of`] its mesh digest.
     pub fn new(mesh: &RenderMesh, points: u32, mass_kg: f32) -> Result<Self, WorldError> {
+        let digest = mesh.digest();
+        Self::build(
+            mesh,
+            digest,
+            points,
+            mass_kg,
+            asset_name_of(digest),
+            &ZoneSet::default(),
+            &MeshParts::default(),
+        )
+    }
+
+    /// Builds the model with asset id `asset` and the materials of `zones`
+    /// (`parts`: the mesh part of each vertex, for zones by part name).
+    pub fn with_zones(
+        mesh: &RenderMesh,
+        points: u32,
+        mass_kg: f32,
+        asset: String,
+        zones: &ZoneSet,
+        parts: &MeshParts,
+    ) -> Result<Self, WorldError> {
+        Self::build(mesh, mesh.digest(), points, mass_kg, asset, zones, parts)
+    }
+
+    fn build(
+        mesh: &RenderMesh,
+        mesh_digest: Digest,
+        points: u32,
+        mass_kg: f32,
+        asset: String,
+        zones: &ZoneSet,
+        parts: &MeshParts,
+    ) -> Result<Self, WorldError> {
         let control = ControlMesh::build(
             &mesh.positions,
             &ControlParams {
@@ -53,23 +108,10 @@ impl CarModel {
             },
         )?;
         let bounds = mesh.bounds();
-        let (lo, hi) = bounds;
-        let zone = (hi.x - lo.x) * BUMPER_FRACTION;
-        let mid_y = 0.5 * (lo.y + hi.y);
-        let materials = control
-            .rest
-            .iter()
-            .map(|p| {
-                if (p.x > hi.x - zone || p.x < lo.x + zone) && p.y < mid_y {
-                    MaterialTable::BUMPER
-                } else {
-                    MaterialTable::STEEL
-                }
-            })
-            .collect();
+        let materials = zones.materials(&control.rest, mesh, parts);
         Ok(Self {
-            mesh_digest: mesh.digest(),
-            asset: DEFAULT_ASSET.to_string(),
+            mesh_digest,
+            asset,
             contact_samples: ContactSample::of(&control),
             control,
             materials,
@@ -115,3 +157,67 @@ impl CarModel {
 
 /// Wheel radius of every car, m.
 pub const WHEEL_RADIUS_M: f32 = 0.33;
+
+/// The material ids of `model`'s points that are `id`, counted.
+#[cfg(test)]
+fn count(materials: &[MaterialId], id: MaterialId) -> usize {
+    materials.iter().filter(|m| **m == id).count()
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+    use super::*;
+
+    /// Golden: the embedded car's mesh digest. It changes only when
+    /// `default_car()` changes on purpose (and every client's copy with it).
+    const DEFAULT_CAR_MESH_DIGEST: &str = "a427e963f7881e47";
+
+    #[test]
+    fn default_car_mesh_digest_is_pinned() {
+        let m = CarModel::new(&default_car(), 24, 1270.0).unwrap();
+        assert_eq!(m.mesh_digest.to_string(), DEFAULT_CAR_MESH_DIGEST);
+        assert_eq!(m.asset, DEFAULT_ASSET);
+    }
+
+    #[test]
+    fn other_meshes_get_their_own_asset_id() {
+        let mesh = default_car();
+        let mut moved = mesh.positions.clone();
+        for p in &mut moved {
+            p.x *= 1.1;
+        }
+        let other = RenderMesh::new(moved, mesh.triangles.clone(), &Default::default()).unwrap();
+        let m = CarModel::new(&other, 24, 1270.0).unwrap();
+        assert_ne!(m.mesh_digest, default_car_digest());
+        assert_eq!(m.asset, format!("mesh-{}", other.digest()));
+    }
+
+    #[test]
+    fn default_zones_make_lower_ends_bumper() {
+        let mesh = default_car();
+        let m = CarModel::new(&mesh, 60, 1270.0).unwrap();
+        let (lo, hi) = m.bounds;
+        let zone = (hi.x - lo.x) * 0.06;
+        let mid_y = 0.5 * (lo.y + hi.y);
+        let mut bumpers = 0;
+        for (p, mat) in m.control.rest.iter().zip(&m.materials) {
+            let expect = (p.x > hi.x - zone || p.x < lo.x + zone) && p.y < mid_y;
+            assert_eq!(*mat == MaterialTable::BUMPER, expect, "{p}");
+            bumpers += usize::from(expect);
+        }
+        assert!(bumpers > 0 && bumpers < 60, "{bumpers}");
+        // All steel: no bumper point at all.
+        let steel = CarModel::with_zones(
+            &mesh,
+            60,
+            1270.0,
+            "x".into(),
+            &ZoneSet::uniform(MaterialTable::STEEL),
+            &MeshParts::default(),
+        )
+        .unwrap();
+        assert_eq!(count(&steel.materials, MaterialTable::BUMPER), 0);
+        assert_eq!(steel.asset, "x");
+    }
+}

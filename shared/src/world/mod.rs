@@ -27,7 +27,7 @@ mod obstacle;
 mod sim_world;
 mod step;
 
-pub use car_model::{CarModel, DEFAULT_ASSET, WHEEL_RADIUS_M};
+pub use car_model::{asset_name_of, default_car_digest, CarModel, DEFAULT_ASSET, WHEEL_RADIUS_M};
 pub use contact::ContactSample;
 pub use damage::{digest_points, DamageState};
 pub use error::WorldError;
