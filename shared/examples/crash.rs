@@ -1,14 +1,20 @@
-//! The crash demo: drives a car (the embedded default car, or `--mesh FILE`)
-//! head-on into a rigid wall, backs it off, lets it settle, skins the
-//! high-detail mesh from the quantised damage and reports the figures.
+//! The crash demo: drives a car (the embedded default car, or `--car FILE`:
+//! a car description, a Trigger Rally `.vehicle` file or a bare mesh; or
+//! `--mesh FILE` with `--up`, `--forward`, `--length-m`, `--mass-kg`
+//! replacing the guesses) head-on into a rigid wall, backs it off, lets it
+//! settle, skins the high-detail mesh from the quantised damage and reports
+//! the figures. What was assumed about a bare mesh is printed on stderr.
+//! (The scene uses the car's mesh, mass and level of detail; its material
+//! zones are the default ones, as `scenario::run_crash` builds the model.)
 //!
 //! `cargo run --release -p crumple-shared --example crash -- --speed-kmh 50 --json`
+//! `cargo run --release -p crumple-shared --example crash -- --car cars/box-van/box-van.car.toml`
 
 use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Parser, ValueEnum};
-use crumple_shared::mesh::{default_car, load_mesh, LoadOptions, DEFAULT_CAR_MASS_KG};
+use crumple_shared::asset::{load_car, Axis, CarAsset, Overrides};
 use crumple_shared::scenario::{run_crash, Barrier, CrashConfig};
 use crumple_shared::skin::{SkinParams, SkinWeights, Skinner};
 use crumple_shared::solver::{SimParams, SolverKind};
@@ -25,9 +31,10 @@ struct Args {
     /// Impact speed in km/h.
     #[arg(long, default_value_t = 50.0)]
     speed_kmh: f32,
-    /// Control points (level of detail).
-    #[arg(long, default_value_t = 60)]
-    control_points: u32,
+    /// Control points (level of detail); default: the car's (60 unless its
+    /// description says otherwise).
+    #[arg(long)]
+    control_points: Option<u32>,
     /// Substeps per tick.
     #[arg(long, default_value_t = 4)]
     substeps: u32,
@@ -43,9 +50,26 @@ struct Args {
     /// Offset pole (radius 0.2 m, 0.5 m to the side) instead of the wall.
     #[arg(long)]
     pole: bool,
-    /// A car mesh (OBJ or glTF, +Y up) instead of the embedded default car.
+    /// A car file instead of the embedded default car: a description
+    /// (`*.car.toml`), a Trigger Rally `.vehicle` file, or a mesh.
+    #[arg(long, conflicts_with = "mesh")]
+    car: Option<PathBuf>,
+    /// A bare car mesh (OBJ or glTF); its axes, size and mass are guessed
+    /// unless given with the flags below.
     #[arg(long)]
     mesh: Option<PathBuf>,
+    /// The mesh's up axis (+X, -X, +Y, -Y, +Z, -Z).
+    #[arg(long, allow_hyphen_values = true)]
+    up: Option<Axis>,
+    /// The mesh's forward axis.
+    #[arg(long, allow_hyphen_values = true)]
+    forward: Option<Axis>,
+    /// The car's length, m (scales the mesh).
+    #[arg(long)]
+    length_m: Option<f32>,
+    /// The car's mass, kg.
+    #[arg(long)]
+    mass_kg: Option<f32>,
     /// Print one JSON object instead of text.
     #[arg(long)]
     json: bool,
@@ -63,14 +87,26 @@ fn main() -> ExitCode {
 }
 
 fn run(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
-    let mesh = match &args.mesh {
-        Some(path) => load_mesh(path, &LoadOptions::default())?,
-        None => default_car(),
+    let overrides = Overrides {
+        up: args.up,
+        forward: args.forward,
+        length_m: args.length_m,
+        mass_kg: args.mass_kg,
+        ..Overrides::default()
     };
+    let car = match args.car.as_ref().or(args.mesh.as_ref()) {
+        Some(path) => load_car(path, &overrides)?,
+        None if overrides.is_empty() => CarAsset::embedded(),
+        None => return Err("--up, --forward, --length-m and --mass-kg need --car or --mesh".into()),
+    };
+    if let Some(line) = &car.assumed {
+        eprintln!("crash: {line}");
+    }
+    let mesh = &car.mesh;
     let cfg = CrashConfig {
         speed_kmh: args.speed_kmh,
-        control_points: args.control_points,
-        mass_kg: DEFAULT_CAR_MASS_KG,
+        control_points: args.control_points.unwrap_or(car.control_points),
+        mass_kg: car.mass_kg,
         sim: SimParams {
             substeps: args.substeps,
             solver: match args.solver {
@@ -89,7 +125,7 @@ fn run(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
         },
         ..CrashConfig::default()
     };
-    let report = run_crash(&mesh, &cfg)?;
+    let report = run_crash(mesh, &cfg)?;
     let skin = SkinParams::new(args.alpha, args.k)?;
     let weights = SkinWeights::compute(&report.rest_points, &mesh.positions, &skin)?;
     let mut skinner = Skinner::new(&mesh, weights)?;
@@ -99,12 +135,15 @@ fn run(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
         let mut v = serde_json::to_value(&report)?;
         v["mesh_digest"] = mesh_digest.to_string().into();
         v["vertices"] = mesh.positions.len().into();
+        v["car"] = car.name.clone().into();
+        v["mass_kg"] = car.mass_kg.into();
         println!("{v}");
     } else {
         println!(
-            "{:.0} km/h, {} control points, {} vertices: residual crush {:.3} m, \
+            "{}: {:.0} km/h, {} control points, {} vertices: residual crush {:.3} m, \
              front {:.3} m, rear {:.4} m, peak {:.1} g, deviation ok: {}\n\
              state digest {}, mesh digest {}",
+            car.name,
             report.speed_kmh,
             report.control_points,
             mesh.positions.len(),
