@@ -228,7 +228,7 @@ fn run(
 /// Runs the experiment.
 pub fn run_experiment(opts: &RunOptions) -> Result<Value, LabError> {
     crate::output::ensure_dir(&opts.out)?;
-    let car = car::load(opts.mesh.as_deref())?;
+    let car = car::load_run(opts)?;
     let model = Arc::new(CarModel::new(&car.mesh, CONTROL_POINTS, 1270.0)?);
     let (cars, reverses, seconds): (&[u32], &[Option<f32>], f64) = if opts.quick {
         (&[1, 4], &[None, Some(2.0)], 8.0)

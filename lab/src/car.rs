@@ -1,19 +1,22 @@
-//! Which car an experiment uses: the embedded default car, or a mesh file.
+//! Which car an experiment uses: the embedded default car, or a car file
+//! loaded with crumple-shared's one loader ([`crumple_shared::asset`]): a
+//! car description (`*.car.toml`), a Trigger Rally `.vehicle` file, or a
+//! bare mesh (axes, size and mass guessed unless the `--up`, `--forward`,
+//! `--length-m`, `--mass-kg` flags say; what was assumed is printed on
+//! stderr).
 //!
-//! Trigger Rally's car OBJs (fetched by `scripts/fetch-cars.sh`) are +Z up,
-//! +Y forward, +X to the side, in the units of their `.vehicle` file's body
-//! `scale` attribute (0.01 for centimetres, 0.445 for the Fox). When a
-//! `.vehicle` file sits next to the OBJ with the same stem, the lab reads that
-//! scale and maps the source `(x, y, z)` to our frame (+X forward, +Y up) as
-//! `(y, z, x)`: a cyclic permutation, a proper rotation, so triangle winding
-//! is kept. Any other file is loaded as it is (+Y up, +X forward).
+//! One lab convenience on top: a mesh with a `.vehicle` file of the same
+//! stem beside it (Trigger Rally's layout, e.g.
+//! `vehicles/cordo_wrc/cordo_wrc.obj`) is loaded through that `.vehicle`
+//! file (+Z up, +Y forward, its body scale and mass), so `--mesh` on a
+//! cached Trigger Rally OBJ does what it always did.
 
 use std::path::{Path, PathBuf};
 
-use crumple_shared::mesh::{default_car, load_mesh, LoadOptions, MeshLimits, RenderMesh, UpAxis};
-use glam::Vec3;
+use crumple_shared::asset::{load_car, CarAsset, Overrides};
+use crumple_shared::mesh::RenderMesh;
 
-use crate::LabError;
+use crate::{LabError, RunOptions};
 
 /// A loaded car and where it came from.
 #[derive(Clone, Debug)]
@@ -22,6 +25,9 @@ pub struct Car {
     pub mesh: RenderMesh,
     /// Short name for charts and tables.
     pub name: String,
+    /// The whole asset: name, mass, default control points, material zones
+    /// ([`CarAsset::model`] builds its car model).
+    pub asset: CarAsset,
 }
 
 /// The default cache of fetched cars, relative to the workspace root.
@@ -29,6 +35,19 @@ pub const CACHE_DIR: &str = ".cache/cars";
 
 /// The Trigger Rally car the tests and docs use.
 pub const REFERENCE_CAR: &str = "vehicles/cordo_wrc/cordo_wrc.obj";
+
+/// The nine Trigger Rally cars (`vehicles/<name>/<name>.vehicle`).
+pub const TRIGGER_CARS: [&str; 9] = [
+    "cordo_kitcar",
+    "cordo_super500",
+    "cordo_wrc",
+    "evo_kitcar",
+    "evo_super500",
+    "evo_wrc",
+    "fox_kitcar",
+    "fox_super500",
+    "fox_wrc",
+];
 
 /// The cache folder: `$CRUMPLE_CARS_DIR`, else `<workspace>/.cache/cars`.
 pub fn cache_dir() -> PathBuf {
@@ -42,88 +61,44 @@ pub fn cache_dir() -> PathBuf {
 
 /// Loads the car: `None` is the embedded default car.
 pub fn load(path: Option<&Path>) -> Result<Car, LabError> {
+    load_with(path, &Overrides::default())
+}
+
+/// Loads the car of an experiment's options (`--car`/`--mesh` and the
+/// override flags).
+pub fn load_run(opts: &RunOptions) -> Result<Car, LabError> {
+    load_with(opts.mesh.as_deref(), &opts.overrides)
+}
+
+/// Loads the car with `overrides` replacing what the file says or what is
+/// guessed: `None` is the embedded default car (overrides ignored).
+pub fn load_with(path: Option<&Path>, overrides: &Overrides) -> Result<Car, LabError> {
     let Some(path) = path else {
         return Ok(Car {
-            mesh: default_car(),
+            mesh: crumple_shared::mesh::default_car(),
             name: "default car".into(),
+            asset: CarAsset::embedded(),
         });
     };
-    let name = path
-        .file_stem()
-        .and_then(|s| s.to_str())
-        .unwrap_or("mesh")
-        .to_string();
     let vehicle = path.with_extension("vehicle");
-    let mesh = if vehicle.is_file() {
-        let scale = trigger_body_scale(&vehicle)?;
-        let raw = load_mesh(
-            path,
-            &LoadOptions {
-                limits: MeshLimits::default(),
-                up_axis: UpAxis::Y,
-                recentre: false,
-            },
-        )?;
-        let positions: Vec<Vec3> = raw
-            .positions
-            .iter()
-            .map(|p| Vec3::new(p.y, p.z, p.x) * scale)
-            .collect();
-        recentred(positions, raw.triangles)?
+    let is_mesh = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .is_some_and(|e| ["obj", "gltf", "glb"].contains(&e.to_ascii_lowercase().as_str()));
+    let file = if is_mesh && vehicle.is_file() {
+        vehicle.as_path()
     } else {
-        load_mesh(path, &LoadOptions::default())?
+        path
     };
-    Ok(Car { mesh, name })
-}
-
-fn recentred(mut positions: Vec<Vec3>, triangles: Vec<[u32; 3]>) -> Result<RenderMesh, LabError> {
-    let (lo, hi) = positions.iter().fold(
-        (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)),
-        |(lo, hi), p| (lo.min(*p), hi.max(*p)),
-    );
-    let c = (lo + hi) * 0.5;
-    for p in &mut positions {
-        *p -= c;
+    let asset = load_car(file, overrides)?;
+    if let Some(line) = &asset.assumed {
+        eprintln!("crumple-lab: {line}");
     }
-    Ok(RenderMesh::new(
-        positions,
-        triangles,
-        &MeshLimits::default(),
-    )?)
-}
-
-/// The body model's `scale="..."` in a Trigger Rally `.vehicle` file (the
-/// first `scale` attribute after `model=`; `wheelscale` is not it).
-fn trigger_body_scale(vehicle: &Path) -> Result<f32, LabError> {
-    let text = std::fs::read_to_string(vehicle).map_err(LabError::io(vehicle))?;
-    let bad = |reason: &str| LabError::Frame {
-        path: vehicle.to_path_buf(),
-        reason: reason.into(),
-    };
-    let after_model = text
-        .find("model=\"")
-        .map(|i| &text[i..])
-        .ok_or_else(|| bad("no body model= attribute"))?;
-    let mut rest = after_model;
-    loop {
-        let i = rest
-            .find("scale=\"")
-            .ok_or_else(|| bad("no scale= attribute after model="))?;
-        let is_body = i == 0 || rest.as_bytes()[i - 1].is_ascii_whitespace();
-        let value = &rest[i + 7..];
-        if is_body {
-            let end = value.find('"').ok_or_else(|| bad("unterminated scale"))?;
-            let s: f32 = value[..end]
-                .trim()
-                .parse()
-                .map_err(|_| bad("scale is not a number"))?;
-            if !(s.is_finite() && s > 0.0) {
-                return Err(bad("scale must be positive"));
-            }
-            return Ok(s);
-        }
-        rest = value;
-    }
+    Ok(Car {
+        mesh: asset.mesh.clone(),
+        name: asset.name.clone(),
+        asset,
+    })
 }
 
 /// The reference Trigger Rally car in the cache, or an error telling how to
@@ -133,9 +108,30 @@ pub fn reference_car_path() -> Result<PathBuf, LabError> {
     if p.is_file() {
         Ok(p)
     } else {
-        Err(LabError::Frame {
-            path: p,
-            reason: "car cache missing: run scripts/fetch-cars.sh first".into(),
+        Err(missing(p))
+    }
+}
+
+/// The `.vehicle` files of all nine Trigger Rally cars in the cache, in
+/// [`TRIGGER_CARS`] order, or an error telling how to fetch them.
+pub fn trigger_cars() -> Result<Vec<PathBuf>, LabError> {
+    let dir = cache_dir().join("vehicles");
+    TRIGGER_CARS
+        .iter()
+        .map(|name| {
+            let p = dir.join(name).join(format!("{name}.vehicle"));
+            if p.is_file() {
+                Ok(p)
+            } else {
+                Err(missing(p))
+            }
         })
+        .collect()
+}
+
+fn missing(path: PathBuf) -> LabError {
+    LabError::Frame {
+        path,
+        reason: "car cache missing: run scripts/fetch-cars.sh first".into(),
     }
 }

@@ -206,7 +206,7 @@ fn table_json(t: &MaterialTable) -> Value {
 /// Runs the experiment and returns its summary.
 pub fn run(opts: &RunOptions) -> Result<Value, LabError> {
     output::ensure_dir(&opts.out)?;
-    let car = car::load(opts.mesh.as_deref())?;
+    let car = car::load_run(opts)?;
     let speeds = speeds();
     let grid = if opts.quick {
         Vec::new()

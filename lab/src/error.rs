@@ -16,13 +16,16 @@ pub enum LabError {
     /// The mesh could not be loaded.
     #[error(transparent)]
     Mesh(#[from] crumple_shared::mesh::MeshError),
+    /// The car file (description, `.vehicle` file, mesh) was refused.
+    #[error(transparent)]
+    Asset(#[from] crumple_shared::asset::AssetError),
     /// A world, car or scene could not be set up.
     #[error(transparent)]
     World(#[from] crumple_shared::world::WorldError),
     /// Skin weights or a skinned mesh could not be built.
     #[error(transparent)]
     Skin(#[from] crumple_shared::skin::SkinError),
-    /// The mesh's frame description (a Trigger Rally `.vehicle` file) is unusable.
+    /// A car file is missing or unusable (e.g. the car cache was not fetched).
     #[error("{path}: {reason}")]
     Frame {
         /// The file.

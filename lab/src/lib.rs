@@ -45,12 +45,15 @@ pub mod tradeoff;
 pub use error::LabError;
 
 /// Options every experiment takes.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, Default)]
 pub struct RunOptions {
     /// Output folder (created if missing).
     pub out: std::path::PathBuf,
     /// Reduced sweep (under a minute on two cores, same output shape).
     pub quick: bool,
-    /// The car mesh (`None`: the embedded default car).
+    /// The car file: a description, a `.vehicle` file or a mesh (`None`:
+    /// the embedded default car). See [`car`].
     pub mesh: Option<std::path::PathBuf>,
+    /// The `--up`, `--forward`, `--length-m`, `--mass-kg` flags.
+    pub overrides: crumple_shared::asset::Overrides,
 }

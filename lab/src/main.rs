@@ -7,6 +7,7 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 use crumple_lab::{bandwidth, crush, report, scaling, stability, tradeoff, LabError, RunOptions};
+use crumple_shared::asset::{Axis, Overrides};
 
 #[derive(Parser, Debug)]
 #[command(
@@ -26,10 +27,27 @@ struct Common {
     /// Reduced sweep (under a minute on two cores), same output shape.
     #[arg(long)]
     quick: bool,
+    /// Car file: a description (*.car.toml), a Trigger Rally .vehicle file
+    /// or a mesh. Default: the embedded default car.
+    #[arg(long, conflicts_with = "mesh")]
+    car: Option<PathBuf>,
     /// Car mesh (OBJ or glTF; Trigger Rally OBJs with their .vehicle file are
-    /// converted to our frame). Default: the embedded default car.
+    /// loaded through it; others get guessed axes, size and mass unless the
+    /// flags below say).
     #[arg(long)]
     mesh: Option<PathBuf>,
+    /// The mesh's up axis (+X, -X, +Y, -Y, +Z, -Z).
+    #[arg(long, allow_hyphen_values = true)]
+    up: Option<Axis>,
+    /// The mesh's forward axis.
+    #[arg(long, allow_hyphen_values = true)]
+    forward: Option<Axis>,
+    /// The car's length, m (scales the mesh).
+    #[arg(long)]
+    length_m: Option<f32>,
+    /// The car's mass, kg.
+    #[arg(long)]
+    mass_kg: Option<f32>,
 }
 
 #[derive(Subcommand, Debug)]
@@ -59,7 +77,14 @@ fn options(c: &Common) -> RunOptions {
     RunOptions {
         out: c.out.clone(),
         quick: c.quick,
-        mesh: c.mesh.clone(),
+        mesh: c.car.clone().or_else(|| c.mesh.clone()),
+        overrides: Overrides {
+            up: c.up,
+            forward: c.forward,
+            length_m: c.length_m,
+            mass_kg: c.mass_kg,
+            ..Overrides::default()
+        },
     }
 }
 

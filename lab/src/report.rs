@@ -40,6 +40,7 @@ pub fn all(opts: &RunOptions) -> Result<Value, LabError> {
             out: opts.out.join(dir),
             quick: opts.quick,
             mesh,
+            overrides: opts.overrides,
         };
         let s = run(&o)?;
         write_summary(&o.out, &s)?;

@@ -174,7 +174,7 @@ fn skin_row(mesh: &RenderMesh, control: &[Vec3]) -> Result<SkinRow, LabError> {
 /// Runs the experiment and returns its summary.
 pub fn run(opts: &RunOptions) -> Result<Value, LabError> {
     output::ensure_dir(&opts.out)?;
-    let car = car::load(opts.mesh.as_deref())?;
+    let car = car::load_run(opts)?;
     let counts: Vec<usize> = if opts.quick {
         vec![1, 10, 50]
     } else {

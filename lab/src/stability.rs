@@ -148,7 +148,7 @@ fn dt_label(dt: f32) -> String {
 /// Runs the experiment and returns its summary.
 pub fn run(opts: &RunOptions) -> Result<Value, LabError> {
     output::ensure_dir(&opts.out)?;
-    let car = car::load(opts.mesh.as_deref())?;
+    let car = car::load_run(opts)?;
     let rates: Vec<f32> = if opts.quick {
         vec![2000.0, 240.0, 60.0, 15.0]
     } else {

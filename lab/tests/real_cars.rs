@@ -79,3 +79,25 @@ fn every_cached_car_loads_crashes_and_skins() {
         );
     }
 }
+
+#[test]
+fn trigger_cars_lists_all_nine_in_the_cache() {
+    let cars = car::trigger_cars().unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(cars.len(), 9);
+    for p in &cars {
+        let c = car::load(Some(p)).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+        // The name is the asset id, the mass the .vehicle file's.
+        assert_eq!(
+            Some(c.name.as_str()),
+            p.file_stem().and_then(|s| s.to_str())
+        );
+        assert_eq!(c.asset.name, c.name);
+        assert!((800.0..=1700.0).contains(&c.asset.mass_kg));
+        assert_eq!(c.mesh.digest(), c.asset.mesh.digest());
+    }
+    // The OBJ beside a .vehicle file loads through it: the same car.
+    let obj = car::cache_dir().join(car::REFERENCE_CAR);
+    let via_obj = car::load(Some(&obj)).unwrap();
+    let via_vehicle = car::load(Some(&obj.with_extension("vehicle"))).unwrap();
+    assert_eq!(via_obj.mesh.digest(), via_vehicle.mesh.digest());
+}

@@ -97,7 +97,9 @@ fn run(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
     let car = match args.car.as_ref().or(args.mesh.as_ref()) {
         Some(path) => load_car(path, &overrides)?,
         None if overrides.is_empty() => CarAsset::embedded(),
-        None => return Err("--up, --forward, --length-m and --mass-kg need --car or --mesh".into()),
+        None => {
+            return Err("--up, --forward, --length-m and --mass-kg need --car or --mesh".into())
+        }
     };
     if let Some(line) = &car.assumed {
         eprintln!("crash: {line}");

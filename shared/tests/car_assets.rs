@@ -7,9 +7,7 @@
 use std::path::{Path, PathBuf};
 
 use crumple_shared::asset::guess::guess;
-use crumple_shared::asset::{
-    find_in_dir, load_car, AssetError, Axis, CarSource, Overrides,
-};
+use crumple_shared::asset::{find_in_dir, load_car, AssetError, Axis, CarSource, Overrides};
 use crumple_shared::mesh::RenderMesh;
 use crumple_shared::solver::MaterialTable;
 use glam::Vec3;
@@ -64,7 +62,10 @@ fn example_description_loads_in_the_car_frame() {
     let v = signed_volume(&car.mesh);
     let s = 4.8 / 4.8;
     let expect = (4.5 * 1.85 * 1.9 + 2.0 * 0.15 * 0.4 * 2.0) * s;
-    assert!((v - expect).abs() < 0.05 * expect, "volume {v}, expected {expect}");
+    assert!(
+        (v - expect).abs() < 0.05 * expect,
+        "volume {v}, expected {expect}"
+    );
 }
 
 #[test]
@@ -95,7 +96,10 @@ fn zones_give_bumper_to_the_rubber_parts_and_steel_elsewhere() {
         dir.path(),
         &format!("{GOOD}[[zone]]\nmaterial = \"bumper\"\nmesh_part = \"front_bumper\"\n"),
     );
-    let front_only = load_car(&p, &Overrides::default()).unwrap().model().unwrap();
+    let front_only = load_car(&p, &Overrides::default())
+        .unwrap()
+        .model()
+        .unwrap();
     let at = |m: &crumple_shared::world::CarModel, front: bool| {
         m.control
             .rest
@@ -106,7 +110,10 @@ fn zones_give_bumper_to_the_rubber_parts_and_steel_elsewhere() {
     };
     assert!(at(&front_only, true) >= 2, "{}", at(&front_only, true));
     assert_eq!(at(&front_only, false), 0);
-    assert!(at(&model, false) >= 2, "the rubber zone covers the rear too");
+    assert!(
+        at(&model, false) >= 2,
+        "the rubber zone covers the rear too"
+    );
 }
 
 fn write_description(dir: &Path, body: &str) -> PathBuf {
@@ -141,14 +148,18 @@ fn bad_descriptions_are_typed_errors() {
             GOOD.replace("+Z", "up"),
             |e| matches!(e, AssetError::UnknownAxis(a) if a == "up"),
         ),
-        (
-            GOOD.replace("-Y", "+Z"),
-            |e| matches!(e, AssetError::AxesNotPerpendicular { up: Axis::PosZ, forward: Axis::PosZ }),
-        ),
-        (
-            GOOD.replace("-Y", "-Z"),
-            |e| matches!(e, AssetError::AxesNotPerpendicular { .. }),
-        ),
+        (GOOD.replace("-Y", "+Z"), |e| {
+            matches!(
+                e,
+                AssetError::AxesNotPerpendicular {
+                    up: Axis::PosZ,
+                    forward: Axis::PosZ
+                }
+            )
+        }),
+        (GOOD.replace("-Y", "-Z"), |e| {
+            matches!(e, AssetError::AxesNotPerpendicular { .. })
+        }),
         (
             GOOD.replace("1500", "-5"),
             |e| matches!(e, AssetError::BadMass(m) if *m == -5.0),
@@ -157,18 +168,22 @@ fn bad_descriptions_are_typed_errors() {
             GOOD.replace("1500", "nan"),
             |e| matches!(e, AssetError::BadMass(m) if m.is_nan()),
         ),
-        (
-            GOOD.replace("1500", "0"),
-            |e| matches!(e, AssetError::BadMass(_)),
-        ),
+        (GOOD.replace("1500", "0"), |e| {
+            matches!(e, AssetError::BadMass(_))
+        }),
         (
             GOOD.replace("scale = 0.01", "scale = 0.01\nlength_m = 4"),
             |e| matches!(e, AssetError::ConflictingScale),
         ),
-        (
-            GOOD.replace("scale = 0.01", "length_m = -4"),
-            |e| matches!(e, AssetError::BadScale { field: "length_m", .. }),
-        ),
+        (GOOD.replace("scale = 0.01", "length_m = -4"), |e| {
+            matches!(
+                e,
+                AssetError::BadScale {
+                    field: "length_m",
+                    ..
+                }
+            )
+        }),
         (
             format!("{GOOD}[[zone]]\nmaterial = \"titanium\"\nregion = {{ front = 0.1 }}\n"),
             |e| matches!(e, AssetError::UnknownMaterial { name, .. } if name == "titanium"),
@@ -185,10 +200,9 @@ fn bad_descriptions_are_typed_errors() {
             format!("{GOOD}[[zone]]\nmaterial = \"bumper\"\nregion = {{ front = 1.5 }}\n"),
             |e| matches!(e, AssetError::BadZone { zone: 0, .. }),
         ),
-        (
-            format!("{GOOD}[[zone]]\nmaterial = \"bumper\"\n"),
-            |e| matches!(e, AssetError::BadZone { zone: 0, .. }),
-        ),
+        (format!("{GOOD}[[zone]]\nmaterial = \"bumper\"\n"), |e| {
+            matches!(e, AssetError::BadZone { zone: 0, .. })
+        }),
         (
             format!("{GOOD}[[zone]]\nmaterial = \"bumper\"\nregion = {{ fornt = 0.1 }}\n"),
             |e| matches!(e, AssetError::Toml { message, .. } if message.contains("fornt")),
@@ -201,14 +215,12 @@ fn bad_descriptions_are_typed_errors() {
             GOOD.replace("mass_kg = 1500\n", ""),
             |e| matches!(e, AssetError::Toml { message, .. } if message.contains("mass_kg")),
         ),
-        (
-            format!("{GOOD}up = "),
-            |e| matches!(e, AssetError::Toml { .. }),
-        ),
-        (
-            format!("{GOOD}control_points = 3\n"),
-            |e| matches!(e, AssetError::BadControlPoints { value: 3, .. }),
-        ),
+        (format!("{GOOD}up = "), |e| {
+            matches!(e, AssetError::Toml { .. })
+        }),
+        (format!("{GOOD}control_points = 3\n"), |e| {
+            matches!(e, AssetError::BadControlPoints { value: 3, .. })
+        }),
         (
             format!("{GOOD}name = \"../etc\"\n"),
             |e| matches!(e, AssetError::BadName(n) if n == "../etc"),
@@ -260,7 +272,12 @@ fn bare_obj_gets_documented_guesses() {
     });
     let car = load_car(&p, &Overrides::default()).unwrap();
     let line = car.assumed.clone().unwrap();
-    for said in ["up +Y", "forward +Z (longest horizontal extent)", "units millimetres", "mass 1270 kg"] {
+    for said in [
+        "up +Y",
+        "forward +Z (longest horizontal extent)",
+        "units millimetres",
+        "mass 1270 kg",
+    ] {
         assert!(line.contains(said), "{line:?} lacks {said:?}");
     }
     assert_eq!(car.name, "van_mm");
@@ -299,7 +316,11 @@ fn gltf_guesses_follow_the_spec_and_units_fall_back() {
     assert_eq!(g.frame.up(), Axis::PosY);
     // 2 m along Z is no car in any unit: scaled to 4.5 m.
     assert_eq!(g.scale, 4.5 / 2.0);
-    assert!(g.summary.contains("forward +Z (glTF spec)"), "{}", g.summary);
+    assert!(
+        g.summary.contains("forward +Z (glTF spec)"),
+        "{}",
+        g.summary
+    );
     // 400 units along Z: centimetres.
     let pts = [Vec3::ZERO, Vec3::new(150.0, 140.0, 400.0)];
     let g = guess(Path::new("car.gltf"), &pts, &Overrides::default()).unwrap();
@@ -318,7 +339,10 @@ fn gltf_guesses_follow_the_spec_and_units_fall_back() {
 #[test]
 fn assets_are_found_by_name_in_a_folder() {
     let cars = repo().join("cars");
-    assert_eq!(find_in_dir(&cars, "box-van"), Some(cars.join("box-van/box-van.car.toml")));
+    assert_eq!(
+        find_in_dir(&cars, "box-van"),
+        Some(cars.join("box-van/box-van.car.toml"))
+    );
     assert_eq!(find_in_dir(&cars, "nothing-here"), None);
     assert_eq!(find_in_dir(&cars, "../cars/box-van"), None);
     assert_eq!(find_in_dir(&cars, ""), None);
@@ -361,12 +385,23 @@ fn every_trigger_rally_vehicle_loads_as_a_car() {
             car.name
         );
         assert!((800.0..=1700.0).contains(&car.mass_kg), "{}", car.mass_kg);
-        assert!(signed_volume(&car.mesh) > 0.0, "{}: winding flipped", car.name);
+        assert!(
+            signed_volume(&car.mesh) > 0.0,
+            "{}: winding flipped",
+            car.name
+        );
         let model = car.model_with_points(24).unwrap();
         assert_eq!(model.asset, car.name);
-        assert_eq!(find_in_dir(&cars_cache(), &car.name).as_deref(), Some(f.as_path()));
+        assert_eq!(
+            find_in_dir(&cars_cache(), &car.name).as_deref(),
+            Some(f.as_path())
+        );
     }
-    let cordo = load_car(&vehicles.join("cordo_wrc/cordo_wrc.vehicle"), &Overrides::default()).unwrap();
+    let cordo = load_car(
+        &vehicles.join("cordo_wrc/cordo_wrc.vehicle"),
+        &Overrides::default(),
+    )
+    .unwrap();
     assert_eq!(cordo.name, "cordo_wrc");
     assert_eq!(cordo.mass_kg, 1270.0);
 }
