@@ -81,6 +81,9 @@ pub struct BotConfig {
     pub drive_for: Duration,
     /// Keep vertex normals in the meshes (slower).
     pub normals: bool,
+    /// Folder of local car assets (`--assets DIR`); `None`: built-in and
+    /// received meshes only.
+    pub assets: Option<std::path::PathBuf>,
 }
 
 /// What one bot saw (the per-bot part of the report).
@@ -201,7 +204,7 @@ pub async fn run_bot(
     };
     let t_conn = Instant::now();
     let mut session = ClientSession::new(cfg.token.clone());
-    let mut mirror = MeshMirror::new(cfg.normals);
+    let mut mirror = MeshMirror::new(cfg.normals).with_assets(cfg.assets.clone());
     if let Err(e) = drive(
         &cfg,
         &conn,
@@ -329,7 +332,7 @@ async fn drive(
                         .and_then(|c| session.models().get(&c.model));
                     if let Some(info) = info {
                         mirror
-                            .add_car(car, info)
+                            .add_car_with(car, info, session.mesh(info.model))
                             .map_err(|e: MirrorError| e.to_string())?;
                     }
                 }

@@ -36,6 +36,8 @@ pub struct SwarmConfig {
     pub settle_s: f64,
     /// Keep vertex normals in the meshes.
     pub normals: bool,
+    /// Folder of local car assets (`None`: built-in and received meshes).
+    pub assets: Option<std::path::PathBuf>,
 }
 
 /// Downstream bits per car per second per receiver, by kind.
@@ -89,6 +91,7 @@ pub async fn run_swarm(cfg: SwarmConfig) -> Result<SwarmReport, ImpairError> {
         seed: cfg.seed.wrapping_mul(1000).wrapping_add(u64::from(i)),
         drive_for,
         normals: cfg.normals,
+        assets: cfg.assets.clone(),
     };
     let mut tasks = Vec::new();
     for i in 0..cfg.bots {

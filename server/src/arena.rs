@@ -37,6 +37,21 @@ impl Arena {
     /// Builds the default scene with `cars` cars of `control_points` points
     /// at `tick_hz`.
     pub fn build(cars: u32, control_points: u32, tick_hz: u32) -> Result<Self, WorldError> {
+        let model = Arc::new(CarModel::new(&default_car(), control_points, CAR_MASS_KG)?);
+        Self::build_with(cars, tick_hz, &[model])
+    }
+
+    /// Builds the default scene with `cars` cars at `tick_hz`, car `i` of
+    /// model `models[i % models.len()]` (no models: the default car at 60
+    /// points).
+    pub fn build_with(
+        cars: u32,
+        tick_hz: u32,
+        models: &[Arc<CarModel>],
+    ) -> Result<Self, WorldError> {
+        if models.is_empty() {
+            return Self::build(cars, 60, tick_hz);
+        }
         let mut params = WorldParams::default();
         params.sim.dt = 1.0 / tick_hz.max(1) as f32;
         let mut world = World::new(params)?;
@@ -74,7 +89,6 @@ impl Arena {
             })?;
             targets.push(Vec3::new(x, 0.0, z));
         }
-        let model = Arc::new(CarModel::new(&default_car(), control_points, CAR_MASS_KG)?);
         let mut ids = Vec::new();
         for i in 0..cars {
             // Rings of up to 12 cars, facing along the ring.
@@ -83,7 +97,7 @@ impl Arena {
             let r = 22.0 - ring * 5.0;
             let position = Vec3::new(r * a.cos(), 0.0, r * a.sin());
             ids.push(world.spawn_car(
-                model.clone(),
+                models[i as usize % models.len()].clone(),
                 Spawn {
                     position,
                     yaw: -a - PI / 2.0,

@@ -25,6 +25,11 @@ pub struct ServerArgs {
     /// Cars in the arena (the AI drives those that no client drives).
     #[arg(long, env = "CRUMPLE_CARS", default_value_t = 8, value_parser = clap::value_parser!(u32).range(1..=256))]
     pub cars: u32,
+    /// A car file (description `*.car.toml`, Trigger Rally `.vehicle` file or
+    /// mesh); repeatable, cars are assigned to the arena's slots in turn.
+    /// Default: the embedded car.
+    #[arg(long = "car", env = "CRUMPLE_CAR", value_delimiter = ',')]
+    pub car_files: Vec<PathBuf>,
     /// Control points per car (level of detail).
     #[arg(long, env = "CRUMPLE_CONTROL_POINTS", default_value_t = 60, value_parser = clap::value_parser!(u32).range(8..=4096))]
     pub control_points: u32,
@@ -78,6 +83,23 @@ mod tests {
         assert_eq!(a.cars, 8);
         assert_eq!(a.control_points, 60);
         assert!(a.cert.is_none() && a.token_secret.is_none());
+        assert!(a.car_files.is_empty());
+    }
+
+    #[test]
+    fn car_flags_repeat() {
+        let a = ServerArgs::try_parse_from([
+            "crumple-server",
+            "--car",
+            "a.car.toml",
+            "--car",
+            "b.vehicle",
+        ])
+        .unwrap();
+        assert_eq!(
+            a.car_files,
+            [PathBuf::from("a.car.toml"), PathBuf::from("b.vehicle")]
+        );
     }
 
     #[test]

@@ -9,6 +9,7 @@
 //! in `crumple-shared`), no persistence yet, no matchmaking.
 
 pub mod arena;
+pub mod cars;
 pub mod limits;
 pub mod net;
 pub mod server;

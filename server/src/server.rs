@@ -39,6 +39,9 @@ pub enum ServerError {
     /// The scene could not be built.
     #[error("scene: {0}")]
     World(#[from] WorldError),
+    /// A `--car` file could not be loaded.
+    #[error("car: {0}")]
+    Car(#[from] crate::cars::CarError),
     /// The UDP socket could not be bound.
     #[error("binding {addr}: {source}")]
     Bind {
@@ -178,7 +181,8 @@ pub async fn start_with_limits(
         addr: args.bind,
         source,
     })?;
-    let arena = Arena::build(args.cars, args.control_points, args.tick_hz)?;
+    let models = crate::cars::load_models(&args.car_files, args.control_points)?;
+    let arena = Arena::build_with(args.cars, args.tick_hz, &models)?;
     let drivers = (0..args.cars)
         .map(|i| Driver::new(args.seed, i, &arena.targets))
         .collect();

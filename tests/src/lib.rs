@@ -139,3 +139,33 @@ pub fn reference_mesh_digest(
     };
     crumple_client::mirror::reference_mesh_digest(&info, points, false).ok()
 }
+
+/// The server's reference mesh digest of a car of `asset` with
+/// `control_points` points at `points` (the model rebuilt from the same car
+/// file the server loaded, skinned from scratch).
+pub fn reference_mesh_digest_of(
+    asset: &crumple_shared::asset::CarAsset,
+    control_points: u32,
+    points: &[crumple_shared::quant::QDisp],
+) -> Option<crumple_shared::digest::Digest> {
+    use crumple_shared::session::SessionParams;
+    let model = asset.model_with_points(control_points).ok()?;
+    let params = SessionParams::default();
+    let info = crumple_shared::wire::ModelInfo {
+        model: 0,
+        asset: asset.name.clone(),
+        mesh_digest: asset.mesh.digest(),
+        rest: model.control.rest.iter().map(|p| p.to_array()).collect(),
+        skin_alpha: params.skin_alpha,
+        skin_k: params.skin_k,
+    };
+    crumple_client::mirror::reference_mesh_digest_on(&info, asset.mesh.clone(), points).ok()
+}
+
+/// The Trigger Rally car cache (`$CRUMPLE_CARS_DIR`, else
+/// `<workspace>/.cache/cars`; filled by `scripts/fetch-cars.sh`).
+pub fn cars_cache() -> std::path::PathBuf {
+    std::env::var_os("CRUMPLE_CARS_DIR")
+        .map(std::path::PathBuf::from)
+        .unwrap_or_else(|| std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../.cache/cars"))
+}

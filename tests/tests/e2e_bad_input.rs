@@ -56,6 +56,7 @@ async fn bad_input() {
         seed: 5,
         settle_s: 5.0,
         normals: false,
+        assets: None,
     }));
     tokio::time::sleep(Duration::from_millis(500)).await;
     let tick_before = server.reference().tick;

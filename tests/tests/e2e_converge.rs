@@ -27,6 +27,7 @@ async fn converge(impair: Option<ImpairConfig>) {
         seed: 3,
         settle_s: 4.5,
         normals: false,
+        assets: None,
     };
     let report = run_swarm(cfg).await.unwrap();
     let reference = server.reference();

@@ -128,6 +128,11 @@ struct BotArgs {
     /// Keep vertex normals in the bots' meshes.
     #[arg(long)]
     normals: bool,
+    /// Folder of local car assets (descriptions, `.vehicle` files, meshes,
+    /// looked up by the server's asset names and checked against its mesh
+    /// digests); cars not found there use the mesh the server sends.
+    #[arg(long, env = "CRUMPLE_ASSETS")]
+    assets: Option<PathBuf>,
     /// Where to write the JSON report (stdout when absent).
     #[arg(long)]
     report: Option<PathBuf>,
@@ -200,6 +205,7 @@ async fn run(cmd: Cmd) -> Result<ExitCode, String> {
                 seed: a.seed,
                 settle_s: a.settle_s,
                 normals: a.normals,
+                assets: a.assets,
             };
             let report = run_swarm(cfg).await.map_err(|e| e.to_string())?;
             let json = serde_json::to_string_pretty(&report).map_err(|e| e.to_string())?;

@@ -81,6 +81,8 @@ pub struct ClientSession {
     seq: u32,
     events: VecDeque<ClientEvent>,
     models: BTreeMap<u32, ModelInfo>,
+    /// Render meshes received, by model.
+    meshes: BTreeMap<u32, crate::wire::MeshData>,
     cars: BTreeMap<u32, MirrorCar>,
     stats: SessionStats,
 }
@@ -104,6 +106,7 @@ impl ClientSession {
             seq: 0,
             events: VecDeque::new(),
             models: BTreeMap::new(),
+            meshes: BTreeMap::new(),
             cars: BTreeMap::new(),
             stats: SessionStats::default(),
         }
@@ -132,6 +135,12 @@ impl ClientSession {
     /// The known models.
     pub fn models(&self) -> &BTreeMap<u32, ModelInfo> {
         &self.models
+    }
+
+    /// The render mesh the server sent for `model`, if it sent one (it
+    /// does for every model but the built-in default car).
+    pub fn mesh(&self, model: u32) -> Option<&crate::wire::MeshData> {
+        self.meshes.get(&model)
     }
 
     /// The mirrored cars, by id.
@@ -266,6 +275,14 @@ impl ClientSession {
                         Self::verify(c, k.car, tick, k.digest, &mut self.events);
                         self.acks.insert(k.car, tick);
                     }
+                }
+                ServerMsg::Mesh(m) => {
+                    self.stats.other_bytes += f.len() as u64;
+                    // Once per known model.
+                    if !self.models.contains_key(&m.model) || self.meshes.contains_key(&m.model) {
+                        return Err(SessionError::Protocol(DisconnectReason::OutOfOrder));
+                    }
+                    self.meshes.insert(m.model, m);
                 }
                 ServerMsg::Disconnect { reason } => {
                     self.closed = Some(reason);

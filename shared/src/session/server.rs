@@ -308,6 +308,18 @@ impl ServerSession {
         self.out_stream.push_back(bytes);
     }
 
+    /// Sends a model's render mesh, unless it is the built-in default car
+    /// (every client has that) or too large to send (the server refuses
+    /// such cars at start-up, see [`crate::wire::MeshData::new`]).
+    fn queue_model_mesh(&mut self, model: &CarModel, model_id: u32) {
+        if model.asset == crate::world::DEFAULT_ASSET {
+            return;
+        }
+        if let Ok(mesh) = crate::wire::MeshData::new(model_id, &model.render_mesh) {
+            self.queue_stream(&ServerMsg::Mesh(mesh), StreamKind::Other);
+        }
+    }
+
     /// Tells the client about cars (and their models) it has not seen.
     fn sync_cars(&mut self, world: &World) {
         for i in self.cars.len()..world.car_count() {
@@ -326,6 +338,7 @@ impl ServerSession {
                         skin_k: self.params.skin_k,
                     };
                     self.queue_stream(&ServerMsg::Model(info), StreamKind::Other);
+                    self.queue_model_mesh(model, (self.models.len() - 1) as u32);
                     self.models.len() - 1
                 }
             };

@@ -5,6 +5,7 @@ use serde::{Deserialize, Serialize};
 use super::{WireError, MAX_TOKEN_LEN};
 use crate::codec::{self, CodecError};
 use crate::digest::Digest;
+use crate::mesh::RenderMesh;
 use crate::quant::QDisp;
 use crate::world::CarInput;
 
@@ -87,6 +88,66 @@ pub struct ModelInfo {
     pub skin_alpha: f32,
     /// Skinning influences per vertex (0 = dense).
     pub skin_k: u16,
+}
+
+/// Largest render mesh the server sends to a client that lacks the asset:
+/// [`MeshData::wire_bytes`] (12 bytes per vertex, 12 per triangle) at most.
+pub const MAX_MESH_BYTES: usize = 4 * 1024 * 1024;
+
+/// A model's render mesh, sent once per model on the stream to clients that
+/// may not have the asset: positions as raw `f32` (bit-exact, so the
+/// client's digest matches), triangles as `u32` indices (variable-length on
+/// the wire). The client checks it against [`ModelInfo::mesh_digest`].
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct MeshData {
+    /// The model it belongs to.
+    pub model: u32,
+    /// Vertex positions (car frame, metres).
+    pub positions: Vec<[f32; 3]>,
+    /// Triangles as vertex indices.
+    pub triangles: Vec<[u32; 3]>,
+}
+
+impl MeshData {
+    /// The mesh of model `model`, refused ([`WireError::TooLarge`]) when
+    /// over [`MAX_MESH_BYTES`].
+    pub fn new(model: u32, mesh: &RenderMesh) -> Result<Self, WireError> {
+        let len = Self::bytes_for(mesh.positions.len(), mesh.triangles.len());
+        if len > MAX_MESH_BYTES {
+            return Err(WireError::TooLarge {
+                len,
+                limit: MAX_MESH_BYTES,
+            });
+        }
+        Ok(Self {
+            model,
+            positions: mesh.positions.iter().map(|p| p.to_array()).collect(),
+            triangles: mesh.triangles.clone(),
+        })
+    }
+
+    fn bytes_for(vertices: usize, triangles: usize) -> usize {
+        vertices
+            .saturating_mul(12)
+            .saturating_add(triangles.saturating_mul(12))
+    }
+
+    /// The size that counts against [`MAX_MESH_BYTES`].
+    pub fn wire_bytes(&self) -> usize {
+        Self::bytes_for(self.positions.len(), self.triangles.len())
+    }
+
+    /// The render mesh (validated like any mesh).
+    pub fn to_mesh(&self) -> Result<RenderMesh, crate::mesh::MeshError> {
+        RenderMesh::new(
+            self.positions
+                .iter()
+                .map(|p| glam::Vec3::from_array(*p))
+                .collect(),
+            self.triangles.clone(),
+            &crate::mesh::MeshLimits::default(),
+        )
+    }
 }
 
 /// One car's complete damage state.
@@ -240,10 +301,13 @@ pub enum ServerMsg {
         /// Why.
         reason: DisconnectReason,
     },
+    /// Stream: a model's render mesh (after its [`ServerMsg::Model`], for
+    /// every model but the built-in default car).
+    Mesh(MeshData),
 }
 
 const CLIENT_KINDS: u8 = 4;
-const SERVER_KINDS: u8 = 7;
+const SERVER_KINDS: u8 = 8;
 
 fn decode<T: serde::de::DeserializeOwned>(
     bytes: &[u8],
@@ -298,6 +362,15 @@ pub fn decode_server(bytes: &[u8], limit: usize) -> Result<ServerMsg, WireError>
         ServerMsg::Model(m) => {
             m.rest.iter().all(|p| p.iter().all(|c| c.is_finite())) && m.skin_alpha.is_finite()
         }
+        ServerMsg::Mesh(m) => {
+            if m.wire_bytes() > MAX_MESH_BYTES {
+                return Err(WireError::TooLarge {
+                    len: m.wire_bytes(),
+                    limit: MAX_MESH_BYTES,
+                });
+            }
+            m.positions.iter().all(|p| p.iter().all(|c| c.is_finite()))
+        }
         _ => true,
     };
     if ok {
@@ -309,6 +382,7 @@ pub fn decode_server(bytes: &[u8], limit: usize) -> Result<ServerMsg, WireError>
 
 #[cfg(test)]
 mod tests {
+    use super::super::MAX_SERVER_FRAME;
     use super::*;
 
     #[test]
@@ -360,6 +434,49 @@ mod tests {
             ..w
         };
         assert!(bad.to_input().is_err());
+    }
+
+    #[test]
+    fn meshes_round_trip_bit_exact_and_are_bounded() {
+        let mesh = crate::mesh::default_car();
+        let data = MeshData::new(3, &mesh).unwrap_or_else(|e| panic!("{e}"));
+        let bytes = encode_server(&ServerMsg::Mesh(data.clone()));
+        // Raw f32 positions plus small varint indices: under 12 + 12 bytes
+        // per vertex and triangle, over 12 per vertex.
+        assert!(bytes.len() <= data.wire_bytes() + 16, "{}", bytes.len());
+        assert!(bytes.len() > mesh.positions.len() * 12);
+        match decode_server(&bytes, MAX_SERVER_FRAME) {
+            Ok(ServerMsg::Mesh(back)) => {
+                assert_eq!(back, data);
+                let m = back.to_mesh().unwrap_or_else(|e| panic!("{e}"));
+                assert_eq!(m.digest(), mesh.digest());
+            }
+            other => panic!("{other:?}"),
+        }
+        // Over the limit: refused when built and when decoded.
+        let n = MAX_MESH_BYTES / 12 + 1;
+        let big = MeshData {
+            model: 0,
+            positions: vec![[0.0; 3]; n],
+            triangles: vec![],
+        };
+        let bytes = encode_server(&ServerMsg::Mesh(big));
+        assert!(matches!(
+            decode_server(&bytes, MAX_SERVER_FRAME),
+            Err(WireError::TooLarge {
+                limit: MAX_MESH_BYTES,
+                ..
+            })
+        ));
+        let nan = MeshData {
+            model: 0,
+            positions: vec![[f32::NAN; 3]],
+            triangles: vec![],
+        };
+        assert!(matches!(
+            decode_server(&encode_server(&ServerMsg::Mesh(nan)), MAX_SERVER_FRAME),
+            Err(WireError::OutOfRange(_))
+        ));
     }
 
     #[test]

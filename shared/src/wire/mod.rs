@@ -21,7 +21,7 @@ pub mod transform;
 pub use error::WireError;
 pub use messages::{
     decode_client, decode_server, encode_client, encode_server, CarDamage, ClientMsg,
-    DisconnectReason, KeyframeCar, ModelInfo, ServerMsg, WireInput,
+    DisconnectReason, KeyframeCar, MeshData, ModelInfo, ServerMsg, WireInput, MAX_MESH_BYTES,
 };
 pub use transform::QTransform;
 

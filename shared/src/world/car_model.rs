@@ -6,7 +6,7 @@
 //! from material zones ([`ZoneSet`]); [`CarModel::new`] uses the default
 //! zones. Loading car files is [`crate::asset`]'s job, not this module's.
 
-use std::sync::OnceLock;
+use std::sync::{Arc, OnceLock};
 
 use glam::Vec3;
 
@@ -39,6 +39,9 @@ pub struct CarModel {
     /// Name of the render-mesh asset that clients load for this model
     /// ([`DEFAULT_ASSET`] for the embedded default car).
     pub asset: String,
+    /// The render mesh itself (what a server sends to clients that lack
+    /// the asset).
+    pub render_mesh: Arc<RenderMesh>,
 }
 
 /// Asset name of the embedded default car.
@@ -110,6 +113,7 @@ impl CarModel {
         let bounds = mesh.bounds();
         let materials = zones.materials(&control.rest, mesh, parts);
         Ok(Self {
+            render_mesh: Arc::new(mesh.clone()),
             mesh_digest,
             asset,
             contact_samples: ContactSample::of(&control),
