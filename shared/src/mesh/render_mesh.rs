@@ -7,7 +7,7 @@ use super::validate::{check_volume, drop_zero_area};
 use super::{MeshError, MeshLimits};
 
 /// A triangle mesh in the car's local frame (metres; +X forward, +Y up, +Z
-/// left). Several source objects are merged into one. Always valid once
+/// right). Several source objects are merged into one. Always valid once
 /// constructed (see [`RenderMesh::new`]).
 #[derive(Clone, Debug, PartialEq)]
 pub struct RenderMesh {
