@@ -130,7 +130,7 @@ fn run(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
     let report = run_crash(mesh, &cfg)?;
     let skin = SkinParams::new(args.alpha, args.k)?;
     let weights = SkinWeights::compute(&report.rest_points, &mesh.positions, &skin)?;
-    let mut skinner = Skinner::new(&mesh, weights)?;
+    let mut skinner = Skinner::new(mesh, weights)?;
     skinner.rebuild_full(&report.damage)?;
     let mesh_digest = skinner.digest();
     if args.json {

@@ -139,11 +139,14 @@ fn a_minimal_description_loads_with_defaults() {
     assert_eq!(car.zones, Default::default());
 }
 
+/// A check that an error is the expected one.
+type IsError = fn(&AssetError) -> bool;
+
 #[test]
 fn bad_descriptions_are_typed_errors() {
     let dir = tempfile::tempdir().unwrap();
     let load = |body: &str| load_car(&write_description(dir.path(), body), &Overrides::default());
-    let cases: Vec<(String, fn(&AssetError) -> bool)> = vec![
+    let cases: Vec<(String, IsError)> = vec![
         (
             GOOD.replace("+Z", "up"),
             |e| matches!(e, AssetError::UnknownAxis(a) if a == "up"),
