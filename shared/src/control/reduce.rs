@@ -1,36 +1,35 @@
 //! Level of detail: choose exactly N control points on the convex hull.
 //!
-//! With N at most the hull's vertex count, farthest-point sampling over the
-//! hull vertices (the first pick is the vertex farthest from the core) keeps
-//! the extremes and spreads the rest evenly. With more, every hull vertex is
-//! kept and the remainder is farthest-point sampled from a deterministic
-//! low-discrepancy set of points on the hull's triangles. Ties always go to
-//! the lower index, so the choice is reproducible bit for bit.
+//! Farthest-point sampling over the hull vertices and a deterministic
+//! low-discrepancy set of points on the hull's triangles (the first pick is
+//! the vertex farthest from the core), so the points are evenly spread over
+//! the surface: clustered hull vertices (a mirror, a spoiler edge) do not
+//! all become control points.
+//! Ties always go to the lower index, so the choice is reproducible bit for
+//! bit.
 
 use glam::Vec3;
 
-/// Candidate surface samples per extra point requested.
-const SAMPLES_PER_EXTRA_POINT: usize = 8;
+/// Candidate surface samples per point requested.
+const SAMPLES_PER_POINT: usize = 8;
 
-/// Picks `n` points from the hull (vertices and, if needed, surface samples).
+/// Picks `n` points spread evenly over the hull's surface: farthest-point
+/// sampling over the hull vertices and a dense set of surface samples,
+/// starting from the vertex farthest from the core (an extreme of the car).
+/// Sampling the
+/// surface rather than only the vertices keeps the points' spacing, and so
+/// the masses they carry, even at every level of detail.
 pub(super) fn select_points(
     hull: &[Vec3],
     triangles: &[[u32; 3]],
     core: Vec3,
     n: usize,
 ) -> Vec<Vec3> {
-    if n <= hull.len() {
-        let first = argmax(hull.iter().map(|p| p.distance_squared(core)));
-        return farthest_point_sampling(hull, vec![first], n)
-            .into_iter()
-            .map(|i| hull[i])
-            .collect();
-    }
-    let samples = surface_samples(hull, triangles, (n - hull.len()) * SAMPLES_PER_EXTRA_POINT);
+    let samples = surface_samples(hull, triangles, n * SAMPLES_PER_POINT);
     let mut candidates = hull.to_vec();
     candidates.extend(samples);
-    let seed: Vec<usize> = (0..hull.len()).collect();
-    farthest_point_sampling(&candidates, seed, n)
+    let first = argmax(hull.iter().map(|p| p.distance_squared(core)));
+    farthest_point_sampling(&candidates, vec![first], n)
         .into_iter()
         .map(|i| candidates[i])
         .collect()
@@ -119,15 +118,6 @@ mod tests {
                     assert!(p[i].distance(p[j]) > 1e-4, "n={n}: {i} and {j} coincide");
                 }
             }
-        }
-    }
-
-    #[test]
-    fn keeps_all_hull_vertices_when_upsampling() {
-        let (h, t) = cube();
-        let p = select_points(&h, &t, Vec3::splat(0.5), 50);
-        for v in &h {
-            assert!(p.contains(v));
         }
     }
 }
