@@ -78,11 +78,13 @@ fn zones_give_bumper_to_the_rubber_parts_and_steel_elsewhere() {
     let (lo, hi) = model.bounds;
     let mut bumper = 0;
     for (p, m) in model.control.rest.iter().zip(&model.materials) {
-        let near_end = p.x > hi.x - 0.2 || p.x < lo.x + 0.2;
+        // Control points lie on the hull, not on vertices: a point on the
+        // hull's floor next to a bumper has a bumper vertex nearest.
+        let near_end = p.x > hi.x - 0.35 || p.x < lo.x + 0.35;
         if *m == MaterialTable::BUMPER {
             bumper += 1;
-            // Every bumper point sits on a bumper (the rubber parts span
-            // 0.15 m at each end) or the nose's lowest 10 %.
+            // Every bumper point sits on or next to a bumper (the rubber
+            // parts span 0.15 m at each end) or in the nose's lowest 10 %.
             assert!(near_end, "bumper point {p} is not at an end");
         } else {
             assert_eq!(*m, MaterialTable::STEEL);
