@@ -330,3 +330,67 @@ fn mesh_loaded_files_need_no_network_path() {
         load_obj_bytes(TWO_CUBES_OBJ.as_bytes(), &LoadOptions::default()).unwrap()
     );
 }
+
+#[test]
+fn mesh_parts_name_each_vertex_by_object_and_material() {
+    use crumple_shared::mesh::{load_mesh_raw, MeshLimits};
+    let dir = tempfile::tempdir().unwrap();
+    // The second object switches material half-way: two parts. A real
+    // mtllib line (never read) must not disturb the names.
+    let text = TWO_CUBES_OBJ
+        .replace("o first\n", "mtllib nowhere.mtl\no first\nusemtl paint\n")
+        .replace("o second\n", "o second\nusemtl chrome\n")
+        .replace("f 9 13 15 11\n", "usemtl rubber\nf 9 13 15 11\n");
+    let path = dir.path().join("parts.obj");
+    std::fs::write(&path, text).unwrap();
+    let raw = load_mesh_raw(&path, &MeshLimits::default()).unwrap();
+    assert_eq!(raw.parts.vertex_part.len(), raw.positions.len());
+    assert_eq!(
+        raw.parts.names(),
+        ["chrome", "first", "paint", "rubber", "second"]
+    );
+    let first = (0..raw.positions.len())
+        .filter(|&v| raw.parts.vertex_has_name(v, "first"))
+        .count();
+    assert_eq!(first, 8);
+    assert!((0..8).all(|v| raw.parts.vertex_has_name(v, "paint")));
+    assert!(!raw.parts.vertex_has_name(0, "second"));
+    // A material switch splits the object: its two faces under "rubber"
+    // touch all 8 corners, which get their own copies (8 + 8 + 8).
+    let count = |name: &str| {
+        (0..raw.positions.len())
+            .filter(|&v| raw.parts.vertex_has_name(v, name))
+            .count()
+    };
+    assert_eq!(raw.positions.len(), 24);
+    assert_eq!(
+        (count("chrome"), count("rubber"), count("second")),
+        (8, 8, 16)
+    );
+    // The validated mesh is unchanged by the names.
+    let m = load_mesh(&path, &no_recentre()).unwrap();
+    assert_eq!(m.positions, raw.positions);
+
+    // glTF: node, mesh and material names.
+    let (b, idx_off, tet_off, len) = buffer();
+    let json = gltf_json(None, len, idx_off, tet_off)
+        .replace(
+            r#"{"mesh": 0, "scale": [2, 2, 2]}"#,
+            r#"{"mesh": 0, "scale": [2, 2, 2], "name": "hood"}"#,
+        )
+        .replace(
+            r#"{"primitives": [{"attributes": {"POSITION": 0}, "indices": 1}]}"#,
+            r#"{"name": "box", "primitives": [{"attributes": {"POSITION": 0}, "indices": 1, "material": 0}]}"#,
+        )
+        .replace(
+            r#""buffers""#,
+            r#""materials": [{"name": "bumper_plastic"}], "buffers""#,
+        );
+    let path = dir.path().join("parts.glb");
+    std::fs::write(&path, glb(&json, &b)).unwrap();
+    let raw = load_mesh_raw(&path, &MeshLimits::default()).unwrap();
+    assert_eq!(raw.parts.parts.len(), 2, "{:?}", raw.parts.parts);
+    assert_eq!(raw.parts.parts[0].names, ["hood", "box", "bumper_plastic"]);
+    assert!((0..8).all(|v| raw.parts.vertex_has_name(v, "bumper_plastic")));
+    assert!(!raw.parts.vertex_has_name(8, "hood"));
+}
