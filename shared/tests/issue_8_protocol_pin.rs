@@ -7,8 +7,8 @@ use crumple_shared::digest::Digest;
 use crumple_shared::quant::{QDisp, DISP_QUANTUM_M};
 use crumple_shared::wire::transform::{pack_all, QTransform};
 use crumple_shared::wire::{
-    encode_client, encode_server, CarDamage, ClientMsg, DisconnectReason, KeyframeCar, ModelInfo,
-    ServerMsg, WireError, WireInput, PROTOCOL_VERSION,
+    encode_client, encode_server, CarDamage, ClientMsg, DisconnectReason, KeyframeCar, MeshData,
+    ModelInfo, ServerMsg, WireError, WireInput, PROTOCOL_VERSION,
 };
 use glam::{Quat, Vec3};
 
@@ -117,6 +117,14 @@ fn messages() -> Vec<(&'static str, Vec<u8>)> {
                 reason: DisconnectReason::Flooding,
             }),
         ),
+        (
+            "mesh",
+            encode_server(&ServerMsg::Mesh(MeshData {
+                model: 1,
+                positions: vec![[0.0, 1.0, -2.0], [0.5, 0.0, 0.0], [0.0, 0.0, 1.0]],
+                triangles: vec![[0, 1, 2]],
+            })),
+        ),
     ]
 }
 
@@ -139,6 +147,10 @@ const PINNED: &[(&str, &str)] = &[
         "052c0105140003021000fc0d1020400000021000000e302bc0",
     ),
     ("disconnect", "060b"),
+    (
+        "mesh",
+        "070103000000000000803f000000c00000003f000000000000000000000000000000000000803f01000102",
+    ),
 ];
 
 #[test]
@@ -158,10 +170,10 @@ fn the_protocol_version_pins_the_quantum_and_the_encodings() {
     let client: Vec<u8> = got[..4].iter().map(|(_, b)| kinds(b)).collect();
     let server: Vec<u8> = got[4..].iter().map(|(_, b)| kinds(b)).collect();
     assert_eq!(client, (0..4).collect::<Vec<u8>>());
-    assert_eq!(server, (0..7).collect::<Vec<u8>>());
+    assert_eq!(server, (0..8).collect::<Vec<u8>>());
     assert_eq!(
-        crumple_shared::wire::decode_server(&[7, 0], 16),
-        Err(WireError::UnknownKind(7)),
+        crumple_shared::wire::decode_server(&[8, 0], 16),
+        Err(WireError::UnknownKind(8)),
         "a new server message kind: pin it here and bump PROTOCOL_VERSION"
     );
     assert_eq!(

@@ -23,6 +23,7 @@ fn swarm(server: &ServerHandle, bots: u32, seconds: f64, token: &str) -> SwarmCo
         seed: 5,
         settle_s: seconds,
         normals: false,
+        assets: None,
     }
 }
 

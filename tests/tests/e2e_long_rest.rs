@@ -39,6 +39,7 @@ async fn e2e_rehit_after_a_rest_longer_than_the_ack_window_and_a_late_join_durin
             // The bots never drive: the AI's crashes are the test.
             settle_s: 14.5,
             normals: false,
+            assets: None,
         };
         let mut report = run_swarm(cfg).await.unwrap();
         let summary = server.wait().await;

@@ -133,6 +133,11 @@ struct BotArgs {
     /// Keep vertex normals in the bots' meshes.
     #[arg(long)]
     normals: bool,
+    /// Folder of local car assets (descriptions, `.vehicle` files, meshes,
+    /// looked up by the server's asset names and checked against its mesh
+    /// digests); cars not found there use the mesh the server sends.
+    #[arg(long, env = "CRUMPLE_ASSETS")]
+    assets: Option<PathBuf>,
     /// Where to write the JSON report (stdout when absent).
     #[arg(long)]
     report: Option<PathBuf>,
@@ -219,6 +224,7 @@ async fn run(cmd: Cmd) -> Result<ExitCode, String> {
                 seed: a.seed,
                 settle_s: a.settle_s,
                 normals: a.normals,
+                assets: a.assets,
             };
             let mut report = run_swarm(cfg).await.map_err(|e| e.to_string())?;
             if let Some(p) = &a.expect {

@@ -21,12 +21,12 @@ pub mod transform;
 pub use error::WireError;
 pub use messages::{
     decode_client, decode_server, encode_client, encode_server, CarDamage, ClientMsg,
-    DisconnectReason, KeyframeCar, ModelInfo, ServerMsg, WireInput,
+    DisconnectReason, KeyframeCar, MeshData, ModelInfo, ServerMsg, WireInput, MAX_MESH_BYTES,
 };
 pub use transform::QTransform;
 
 /// Protocol version; a client with another version is refused (2: the
-/// damage quantum is 2^-10 m; pinned with the encodings in
+/// damage quantum is 2^-10 m, render meshes ride the stream; pinned with the encodings in
 /// `tests/issue_8_protocol_pin.rs`).
 pub const PROTOCOL_VERSION: u16 = 2;
 /// Largest frame a client may send on its stream, bytes.
