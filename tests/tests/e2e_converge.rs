@@ -12,7 +12,9 @@ use crumple_tests::{pin_of, reference_mesh_digest, test_args, TEST_TIMEOUT};
 async fn converge(impair: Option<ImpairConfig>) {
     let mut args = test_args();
     args.cars = 6;
-    // The AI crashes for 3 s, then brakes; the bots drive 3 s, then brake.
+    // The AI crashes for 3 s, then brakes; the bots drive 3 s, then brake
+    // (6 s of settling: under the tetrahedral model some cars still change
+    // 4 s after braking).
     args.ai_seconds = 3.0;
     let cp = args.control_points;
     let server = crumple_server::start(args).await.unwrap();
@@ -21,11 +23,11 @@ async fn converge(impair: Option<ImpairConfig>) {
         pin: pin_of(&server),
         token: String::new(),
         bots: 4,
-        seconds: 7.5,
+        seconds: 9.0,
         late_join_after: Some(2.0),
         impair,
         seed: 3,
-        settle_s: 4.5,
+        settle_s: 6.0,
         normals: false,
         assets: None,
     };
