@@ -59,7 +59,7 @@ fn range(values: impl Iterator<Item = f64>, log: bool) -> (f64, f64) {
     }
 }
 
-const COLOURS: [RGBColor; 8] = [
+const COLOURS: [RGBColor; 10] = [
     RGBColor(31, 119, 180),
     RGBColor(214, 39, 40),
     RGBColor(44, 160, 44),
@@ -68,10 +68,35 @@ const COLOURS: [RGBColor; 8] = [
     RGBColor(140, 86, 75),
     RGBColor(227, 119, 194),
     RGBColor(23, 190, 207),
+    RGBColor(188, 189, 34),
+    RGBColor(60, 60, 60),
 ];
+
+/// Where the legend goes (pick a corner the data leaves empty).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Legend {
+    /// Upper right (the default of [`xy`]).
+    UpperRight,
+    /// Upper left.
+    UpperLeft,
+    /// Lower right.
+    LowerRight,
+    /// Lower left.
+    LowerLeft,
+}
 
 /// Draws an x-y chart of several series into an SVG file.
 pub fn xy(path: &Path, axes: &Axes, series: &[Series]) -> Result<(), LabError> {
+    xy_legend(path, axes, series, Legend::UpperRight)
+}
+
+/// [`xy`] with the legend at `legend`.
+pub fn xy_legend(
+    path: &Path,
+    axes: &Axes,
+    series: &[Series],
+    legend: Legend,
+) -> Result<(), LabError> {
     let err = chart_err(path);
     let root = SVGBackend::new(path, (900, 600)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| err(e.to_string()))?;
@@ -79,13 +104,28 @@ pub fn xy(path: &Path, axes: &Axes, series: &[Series]) -> Result<(), LabError> {
     let (x0, x1) = range(all().map(|p| p.0), axes.log_x);
     let (y0, y1) = range(all().map(|p| p.1), axes.log_y);
     match (axes.log_x, axes.log_y) {
-        (false, false) => draw_xy(&root, axes, series, x0..x1, y0..y1),
-        (true, false) => draw_xy(&root, axes, series, (x0..x1).log_scale(), y0..y1),
-        (false, true) => draw_xy(&root, axes, series, x0..x1, (y0..y1).log_scale()),
+        (false, false) => draw_xy(&root, axes, series, legend, x0..x1, y0..y1),
+        (true, false) => draw_xy(
+            &root,
+            axes,
+            series,
+            legend,
+            (x0..x1).log_scale(),
+            y0..y1,
+        ),
+        (false, true) => draw_xy(
+            &root,
+            axes,
+            series,
+            legend,
+            x0..x1,
+            (y0..y1).log_scale(),
+        ),
         (true, true) => draw_xy(
             &root,
             axes,
             series,
+            legend,
             (x0..x1).log_scale(),
             (y0..y1).log_scale(),
         ),
@@ -98,6 +138,7 @@ fn draw_xy<X, Y>(
     root: &DrawingArea<SVGBackend<'_>, Shift>,
     axes: &Axes,
     series: &[Series],
+    legend: Legend,
     xr: X,
     yr: Y,
 ) -> Result<(), String>
@@ -150,7 +191,12 @@ where
         .configure_series_labels()
         .background_style(WHITE.mix(0.85))
         .border_style(BLACK)
-        .position(SeriesLabelPosition::UpperRight)
+        .position(match legend {
+            Legend::UpperRight => SeriesLabelPosition::UpperRight,
+            Legend::UpperLeft => SeriesLabelPosition::UpperLeft,
+            Legend::LowerRight => SeriesLabelPosition::LowerRight,
+            Legend::LowerLeft => SeriesLabelPosition::LowerLeft,
+        })
         .draw()
         .map_err(|e| e.to_string())
 }

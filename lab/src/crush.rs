@@ -1,349 +1,473 @@
-//! Experiment `crush`: residual crush against impact speed (full-width rigid
-//! wall, 1270 kg car, N = 60, XPBD, 4 substeps), with Campbell's (1974)
-//! linear fit `V = b0 + b1 C` over the speeds whose residual crush exceeds
-//! 1 mm, for the default materials and the lab's recommended ones. The full
-//! run also searches a grid of material constants and lists every candidate
-//! with the targets (b0 5-10 km/h, crush at 56 km/h 0.4-0.7 m, R² >= 0.95) and
-//! the core's crash tests (5 km/h leaves no permanent displacement > 1 mm;
-//! crush strictly increasing over 10..100 km/h; front >= 10x rear at
-//! 50 km/h).
+//! Experiment `crush`: the crash targets of issue 7 on every car, with one
+//! material table (the core's `MaterialTable::default()`; nothing is tuned
+//! per car).
+//!
+//! Per car (the embedded default car and every cached Trigger Rally car, or
+//! `--mesh` alone), head-on into the rigid full-width wall, at the car's own
+//! mass (its `.vehicle` file's), N = 60, the default solver:
+//! - residual crush against impact speed and Campbell's (1974) line
+//!   `V = b0 + b1 C` over 10..100 km/h (b0, b1, R²);
+//! - crush at 5, 56 and 100 km/h; monotonic over 10..100 km/h;
+//! - NaN, points at the deviation clamp, largest roll/pitch (also at 150,
+//!   200 and 300 km/h in the full run);
+//! - crush and peak deceleration at 56 km/h across N = 24, 60, 250, 1000
+//!   (4 substeps) and across substeps 4, 8, 16, 32 (N = 60);
+//! - `meets_targets`: every target below holds.
+//!
+//! Targets: crush strictly rising over 10..100 km/h; largest permanent
+//! displacement at 5 km/h <= 1 mm; R² >= 0.95 and b0 in 5..12 km/h;
+//! 0.35..0.75 m at 56 km/h; no NaN; no point at the clamp below 100 km/h;
+//! roll/pitch < 45°; crush at 56 km/h within ±5 % of the N = 60, 4-substep
+//! run across N and substeps, peak deceleration within ±10 %.
 
 use crumple_shared::mesh::RenderMesh;
 use crumple_shared::scenario::{run_crash, CrashConfig, CrashReport};
-use crumple_shared::solver::{Material, MaterialTable};
+use crumple_shared::solver::{MaterialTable, SimParams};
 use serde_json::{json, Value};
 
-use crate::chart::{self, Axes, Series};
+use crate::chart::{self, Axes, Legend, Series};
 use crate::fit::{self, LineFit};
+use crate::fleet::{self, FleetCar};
 use crate::output::{self, f, round, Csv};
-use crate::{car, progress, LabError, RunOptions};
+use crate::{progress, LabError, RunOptions};
 
 /// Crush below this (m) counts as none for the fit.
 pub const CRUSH_EPS_M: f32 = 0.001;
+/// Campbell's b0 band, km/h.
+pub const B0_KMH: (f64, f64) = (5.0, 12.0);
+/// Least R² of the fit.
+pub const MIN_R2: f64 = 0.95;
+/// Residual crush band at 56 km/h, m.
+pub const CRUSH_56_M: (f32, f32) = (0.35, 0.75);
+/// Largest permanent displacement at 5 km/h, m.
+pub const MAX_DISP_5_M: f32 = 0.001;
+/// Largest roll or pitch, degrees.
+pub const MAX_TILT_DEG: f32 = 45.0;
+/// Spread of crush at 56 km/h across N and substeps (fraction).
+pub const CRUSH_SPREAD: f64 = 0.05;
+/// Spread of peak deceleration across N and substeps (fraction).
+pub const DECEL_SPREAD: f64 = 0.10;
 
-/// The material constants the lab recommends: the core's defaults
-/// (`MaterialTable::default()`), which were calibrated with this experiment
-/// (strain hardening makes the crush force grow with crush, so the speed-crush
-/// line is straight). The search below scans the neighbourhood of the
-/// defaults to show how sensitive the targets are to each constant.
-pub fn recommended() -> MaterialTable {
-    MaterialTable::default()
+/// Levels of detail of the consistency check.
+pub const LOD_NS: [u32; 4] = [24, 60, 250, 1000];
+/// Substeps of the consistency check (at N = 60).
+pub const SUBSTEPS: [u32; 4] = [4, 8, 16, 32];
+
+/// One crash of the sweep.
+#[derive(Clone, Debug)]
+pub struct Run {
+    /// Impact speed, km/h.
+    pub speed_kmh: f32,
+    /// Control points.
+    pub n: u32,
+    /// Substeps per tick.
+    pub substeps: u32,
+    /// The report.
+    pub report: CrashReport,
 }
 
-/// Crush figures of one material table.
+/// Crush figures of one car.
 #[derive(Clone, Debug)]
 pub struct Curve {
-    /// `(speed km/h, report)`.
+    /// Runs at N = 60, 4 substeps, by speed.
     pub runs: Vec<(f32, CrashReport)>,
-    /// The fit `V = b0 + b1 C` (km/h, km/h per m).
+    /// Runs at 56 km/h over N and substeps (including N = 60, 4 substeps).
+    pub consistency: Vec<Run>,
+    /// The fit `V = b0 + b1 C` over 10..100 km/h (km/h, km/h per m).
     pub fit: Option<LineFit>,
 }
 
+/// Largest permanent displacement of a control point, m.
+pub fn max_disp(r: &CrashReport) -> f32 {
+    r.damage
+        .iter()
+        .map(|q| q.to_metres().length())
+        .fold(0.0, f32::max)
+}
+
 impl Curve {
+    fn at(&self, kmh: f32) -> Option<&CrashReport> {
+        self.runs.iter().find(|(v, _)| *v == kmh).map(|(_, r)| r)
+    }
+
     /// Residual crush at a speed of the sweep.
     pub fn crush_at(&self, kmh: f32) -> Option<f32> {
-        self.runs
-            .iter()
-            .find(|(v, _)| *v == kmh)
-            .map(|(_, r)| r.residual_crush_m)
+        self.at(kmh).map(|r| r.residual_crush_m)
     }
 
     /// Largest permanent point displacement at a speed, m.
     pub fn max_disp_at(&self, kmh: f32) -> Option<f32> {
-        self.runs.iter().find(|(v, _)| *v == kmh).map(|(_, r)| {
-            r.damage
-                .iter()
-                .map(|q| q.to_metres().length())
-                .fold(0.0, f32::max)
-        })
+        self.at(kmh).map(max_disp)
     }
 
-    /// Whether crush strictly increases over 10, 20, ..., 100 km/h (the
-    /// speeds of the sweep that are multiples of 10).
+    /// Whether crush strictly increases over the sweep's speeds in 10..=100.
     pub fn monotonic(&self) -> bool {
         let c: Vec<f32> = self
             .runs
             .iter()
-            .filter(|(v, _)| *v >= 10.0 && (*v % 10.0) == 0.0)
+            .filter(|(v, _)| (10.0..=100.0).contains(v))
             .map(|(_, r)| r.residual_crush_m)
             .collect();
-        c.windows(2).all(|w| w[1] > w[0])
+        c.len() >= 2 && c.windows(2).all(|w| w[1] > w[0])
     }
 
-    /// Front over rear displacement at 50 km/h.
-    pub fn front_rear_50(&self) -> Option<f32> {
+    /// Whether every run stayed finite.
+    pub fn finite(&self) -> bool {
+        self.runs.iter().all(|(_, r)| r.finite)
+            && self.consistency.iter().all(|r| r.report.finite)
+    }
+
+    /// Largest number of clamped points at a speed below 100 km/h.
+    pub fn clamped_below_100(&self) -> u32 {
         self.runs
             .iter()
-            .find(|(v, _)| *v == 50.0)
-            .map(|(_, r)| r.front_displacement_m / r.rear_displacement_m.max(1e-6))
+            .filter(|(v, _)| *v < 100.0)
+            .map(|(_, r)| r.clamped_points)
+            .max()
+            .unwrap_or(0)
     }
 
-    /// Whether every target and core test holds.
+    /// Largest roll/pitch over every speed, degrees.
+    pub fn max_tilt_deg(&self) -> f32 {
+        self.runs
+            .iter()
+            .map(|(_, r)| r.max_roll_pitch_deg)
+            .fold(0.0, f32::max)
+    }
+
+    /// Largest relative deviation of a figure from the N = 60, 4-substep
+    /// run, over the runs that `pick` selects.
+    fn spread(&self, pick: impl Fn(&Run) -> bool, fig: impl Fn(&CrashReport) -> f32) -> f64 {
+        let Some(base) = self
+            .consistency
+            .iter()
+            .find(|r| r.n == 60 && r.substeps == 4)
+        else {
+            return f64::NAN;
+        };
+        let b = f64::from(fig(&base.report));
+        if b.abs() < 1e-9 {
+            return f64::INFINITY;
+        }
+        self.consistency
+            .iter()
+            .filter(|r| pick(r))
+            .map(|r| ((f64::from(fig(&r.report)) - b) / b).abs())
+            .fold(0.0, f64::max)
+    }
+
+    /// Crush spread across N (4 substeps).
+    pub fn lod_crush_spread(&self) -> f64 {
+        self.spread(|r| r.substeps == 4, |r| r.residual_crush_m)
+    }
+
+    /// Crush spread across substeps (N = 60).
+    pub fn substep_crush_spread(&self) -> f64 {
+        self.spread(|r| r.n == 60, |r| r.residual_crush_m)
+    }
+
+    /// Peak-deceleration spread across N and substeps.
+    pub fn decel_spread(&self) -> f64 {
+        self.spread(|_| true, |r| r.peak_decel_g)
+    }
+
+    fn fit_ok(&self) -> bool {
+        self.fit
+            .is_some_and(|l| (B0_KMH.0..=B0_KMH.1).contains(&l.b0) && l.r2 >= MIN_R2)
+    }
+
+    /// The targets with whether each holds, in a fixed order.
+    pub fn checks(&self) -> Vec<(&'static str, bool)> {
+        vec![
+            ("monotonic_10_to_100", self.monotonic()),
+            (
+                "max_disp_5_kmh_le_1mm",
+                self.max_disp_at(5.0).is_some_and(|d| d <= MAX_DISP_5_M),
+            ),
+            ("campbell_r2_b0", self.fit_ok()),
+            (
+                "crush_56_in_band",
+                self.crush_at(56.0)
+                    .is_some_and(|c| (CRUSH_56_M.0..=CRUSH_56_M.1).contains(&c)),
+            ),
+            ("finite", self.finite()),
+            ("no_clamp_below_100", self.clamped_below_100() == 0),
+            ("roll_pitch_below_45", self.max_tilt_deg() < MAX_TILT_DEG),
+            ("lod_crush_5pct", self.lod_crush_spread() <= CRUSH_SPREAD),
+            (
+                "substep_crush_5pct",
+                self.substep_crush_spread() <= CRUSH_SPREAD,
+            ),
+            ("decel_10pct", self.decel_spread() <= DECEL_SPREAD),
+        ]
+    }
+
+    /// Whether every target holds.
     pub fn meets_targets(&self) -> bool {
-        let fit_ok = self
-            .fit
-            .is_some_and(|l| (5.0..=10.0).contains(&l.b0) && l.r2 >= 0.95);
-        let c56 = self
-            .crush_at(56.0)
-            .is_some_and(|c| (0.4..=0.7).contains(&c));
-        fit_ok && c56 && self.passes_core_tests()
+        self.checks().iter().all(|(_, ok)| *ok)
     }
 
-    /// Whether the core's crash tests (shared/tests/crash.rs) would pass.
-    pub fn passes_core_tests(&self) -> bool {
-        self.max_disp_at(5.0).is_some_and(|d| d <= 0.001)
-            && self.monotonic()
-            && self.front_rear_50().is_some_and(|r| r >= 10.0)
-    }
-
-    fn summary(&self) -> Value {
+    fn summary(&self, name: &str, mass_kg: f32) -> Value {
+        let failing: Vec<&str> = self
+            .checks()
+            .iter()
+            .filter(|(_, ok)| !ok)
+            .map(|(k, _)| *k)
+            .collect();
+        let c = |v: f32| self.crush_at(v).map(|c| round(f64::from(c), 4));
         json!({
+            "car": name,
+            "mass_kg": mass_kg,
             "b0_kmh": self.fit.map(|l| round(l.b0, 2)),
             "b1_kmh_per_m": self.fit.map(|l| round(l.b1, 2)),
             "r2": self.fit.map(|l| round(l.r2, 4)),
-            "crush_at_56_kmh_m": self.crush_at(56.0).map(|c| round(f64::from(c), 4)),
+            "crush_at_5_kmh_m": c(5.0),
+            "crush_at_56_kmh_m": c(56.0),
+            "crush_at_100_kmh_m": c(100.0),
             "max_disp_at_5_kmh_m": self.max_disp_at(5.0).map(|c| round(f64::from(c), 5)),
             "monotonic_10_to_100": self.monotonic(),
-            "front_over_rear_50_kmh": self.front_rear_50().map(|c| round(f64::from(c), 1)),
+            "finite": self.finite(),
+            "clamped_points_below_100_kmh": self.clamped_below_100(),
+            "max_roll_pitch_deg": round(f64::from(self.max_tilt_deg()), 1),
+            "lod_crush_spread": round(self.lod_crush_spread(), 4),
+            "substep_crush_spread": round(self.substep_crush_spread(), 4),
+            "decel_spread": round(self.decel_spread(), 4),
+            "crush_56_by_n": LOD_NS.iter().map(|&n| {
+                self.consistency.iter().find(|r| r.n == n && r.substeps == 4)
+                    .map(|r| round(f64::from(r.report.residual_crush_m), 4))
+            }).collect::<Vec<_>>(),
+            "crush_56_by_substeps": SUBSTEPS.iter().map(|&s| {
+                self.consistency.iter().find(|r| r.n == 60 && r.substeps == s)
+                    .map(|r| round(f64::from(r.report.residual_crush_m), 4))
+            }).collect::<Vec<_>>(),
+            "failing": failing,
             "meets_targets": self.meets_targets(),
-            "passes_core_tests": self.passes_core_tests(),
         })
     }
 }
 
-/// Runs the wall crash at every speed with a material table.
-pub fn curve(mesh: &RenderMesh, table: &MaterialTable, speeds: &[f32]) -> Result<Curve, LabError> {
+fn config(speed_kmh: f32, mass_kg: f32, n: u32, substeps: u32) -> CrashConfig {
+    CrashConfig {
+        speed_kmh,
+        mass_kg,
+        control_points: n,
+        sim: SimParams {
+            substeps,
+            ..SimParams::default()
+        },
+        ..CrashConfig::default()
+    }
+}
+
+/// Runs one car: the speed sweep at N = 60 and the consistency runs at
+/// 56 km/h over `ns` and `substeps`.
+pub fn curve(
+    mesh: &RenderMesh,
+    mass_kg: f32,
+    speeds: &[f32],
+    ns: &[u32],
+    substeps: &[u32],
+    tick: &mut dyn FnMut(),
+) -> Result<Curve, LabError> {
     let mut runs = Vec::with_capacity(speeds.len());
     for &v in speeds {
-        let cfg = CrashConfig {
-            speed_kmh: v,
-            materials: table.clone(),
-            ..CrashConfig::default()
+        runs.push((v, run_crash(mesh, &config(v, mass_kg, 60, 4))?));
+        tick();
+    }
+    let mut consistency = Vec::new();
+    let base = runs
+        .iter()
+        .find(|(v, _)| *v == 56.0)
+        .map(|(_, r)| r.clone());
+    let mut add = |n: u32, s: u32, consistency: &mut Vec<Run>| -> Result<(), LabError> {
+        if consistency.iter().any(|r: &Run| r.n == n && r.substeps == s) {
+            return Ok(());
+        }
+        let report = match (&base, n, s) {
+            (Some(b), 60, 4) => b.clone(),
+            _ => run_crash(mesh, &config(56.0, mass_kg, n, s))?,
         };
-        runs.push((v, run_crash(mesh, &cfg)?));
+        consistency.push(Run {
+            speed_kmh: 56.0,
+            n,
+            substeps: s,
+            report,
+        });
+        tick();
+        Ok(())
+    };
+    for &n in ns {
+        add(n, 4, &mut consistency)?;
+    }
+    for &s in substeps {
+        add(60, s, &mut consistency)?;
     }
     let pts: Vec<(f64, f64)> = runs
         .iter()
-        .filter(|(_, r)| r.residual_crush_m > CRUSH_EPS_M)
+        .filter(|(v, r)| (10.0..=100.0).contains(v) && r.residual_crush_m > CRUSH_EPS_M)
         .map(|(v, r)| (f64::from(r.residual_crush_m), f64::from(*v)))
         .collect();
     Ok(Curve {
         fit: fit::line(&pts),
         runs,
+        consistency,
     })
 }
 
-fn speeds() -> Vec<f32> {
-    let mut s: Vec<f32> = (1..=20).map(|i| i as f32 * 5.0).collect();
-    s.push(56.0);
-    s.sort_by(f32::total_cmp);
-    s
-}
-
-/// A candidate of the material search.
-#[derive(Clone, Copy, Debug)]
-struct Candidate {
-    modulus_scale: f32,
-    elastic_limit_m: f32,
-    yield_strain: f32,
-    bumper_limit_m: f32,
-}
-
-impl Candidate {
-    fn table(&self) -> MaterialTable {
-        MaterialTable(vec![
-            Material {
-                modulus_pa: Material::STEEL.modulus_pa * self.modulus_scale,
-                yield_strain: self.yield_strain,
-                elastic_limit_m: self.elastic_limit_m,
-                ..Material::STEEL
-            },
-            Material {
-                modulus_pa: Material::PLASTIC_BUMPER.modulus_pa * self.modulus_scale,
-                elastic_limit_m: self.bumper_limit_m,
-                ..Material::PLASTIC_BUMPER
-            },
-        ])
+/// Speeds of the sweep.
+pub fn speeds(quick: bool) -> Vec<f32> {
+    if quick {
+        vec![5.0, 10.0, 30.0, 56.0, 80.0, 100.0]
+    } else {
+        let mut s: Vec<f32> = (1..=10).map(|i| i as f32 * 10.0).collect();
+        s.extend([5.0, 56.0, 150.0, 200.0, 300.0]);
+        s.sort_by(f32::total_cmp);
+        s
     }
-}
-
-fn search_grid() -> Vec<Candidate> {
-    let mut out = Vec::new();
-    for &modulus_scale in &[0.55f32, 0.65, 0.75, 0.85] {
-        for &elastic_limit_m in &[0.01f32, 0.02, 0.03] {
-            for &yield_strain in &[0.006f32, 0.012] {
-                for &bumper_limit_m in &[0.06f32, 0.1, 0.15] {
-                    out.push(Candidate {
-                        modulus_scale,
-                        elastic_limit_m,
-                        yield_strain,
-                        bumper_limit_m,
-                    });
-                }
-            }
-        }
-    }
-    out
-}
-
-fn table_json(t: &MaterialTable) -> Value {
-    let m = |m: &Material| {
-        json!({
-            "modulus_pa": m.modulus_pa,
-            "yield_strain": m.yield_strain,
-            "elastic_limit_m": m.elastic_limit_m,
-            "break_strain": if m.break_strain.is_finite() { json!(m.break_strain) } else { json!("inf") },
-            "bend_factor": m.bend_factor,
-            "hardening": m.hardening,
-        })
-    };
-    json!({
-        "steel": m(t.get(MaterialTable::STEEL)),
-        "bumper": m(t.get(MaterialTable::BUMPER)),
-    })
 }
 
 /// Runs the experiment and returns its summary.
 pub fn run(opts: &RunOptions) -> Result<Value, LabError> {
     output::ensure_dir(&opts.out)?;
-    let car = car::load(opts.mesh.as_deref())?;
-    let speeds = speeds();
-    let grid = if opts.quick {
-        Vec::new()
+    let cars = fleet::fleet(opts.mesh.as_deref())?;
+    let speeds = speeds(opts.quick);
+    let (ns, subs): (&[u32], &[u32]) = if opts.quick {
+        (&[24, 60, 250], &[4, 16])
     } else {
-        search_grid()
+        (&LOD_NS, &SUBSTEPS)
     };
-    let pb = progress::bar(2 + grid.len() as u64, "crush");
-    let default = curve(&car.mesh, &MaterialTable::default(), &speeds)?;
-    pb.inc(1);
-    let rec_table = recommended();
-    let rec = curve(&car.mesh, &rec_table, &speeds)?;
-    pb.inc(1);
+    let per_car = speeds.len() + ns.len() + subs.len() - 1;
+    let pb = progress::bar((cars.len() * per_car) as u64, "crush");
+    let mut curves: Vec<(&FleetCar, Curve)> = Vec::new();
+    for c in &cars {
+        let curve = curve(&c.car.mesh, c.mass_kg, &speeds, ns, subs, &mut || pb.inc(1))?;
+        curves.push((c, curve));
+    }
+    pb.finish_and_clear();
 
     let mut table = Csv::new(&[
-        "materials",
+        "car",
+        "mass_kg",
         "speed_kmh",
         "residual_crush_m",
         "front_displacement_m",
         "rear_displacement_m",
         "peak_decel_g",
         "max_point_displacement_m",
+        "clamped_points",
+        "max_roll_pitch_deg",
+        "max_energy_ratio",
+        "rebound_speed_ratio",
+        "finite",
     ]);
-    for (name, c) in [("default", &default), ("recommended", &rec)] {
-        for (v, r) in &c.runs {
+    let mut consistency = Csv::new(&[
+        "car",
+        "speed_kmh",
+        "control_points",
+        "substeps",
+        "residual_crush_m",
+        "peak_decel_g",
+        "clamped_points",
+        "finite",
+    ]);
+    for (c, curve) in &curves {
+        for (v, r) in &curve.runs {
             table.row(&[
-                name.into(),
+                c.car.name.clone(),
+                c.mass_kg.to_string(),
                 v.to_string(),
                 f(f64::from(r.residual_crush_m)),
                 f(f64::from(r.front_displacement_m)),
                 f(f64::from(r.rear_displacement_m)),
                 f(f64::from(r.peak_decel_g)),
-                f(f64::from(c.max_disp_at(*v).unwrap_or(f32::NAN))),
+                f(f64::from(max_disp(r))),
+                r.clamped_points.to_string(),
+                f(f64::from(r.max_roll_pitch_deg)),
+                f(f64::from(r.max_energy_ratio)),
+                f(f64::from(r.rebound_speed_ratio)),
+                r.finite.to_string(),
+            ]);
+        }
+        for r in &curve.consistency {
+            consistency.row(&[
+                c.car.name.clone(),
+                r.speed_kmh.to_string(),
+                r.n.to_string(),
+                r.substeps.to_string(),
+                f(f64::from(r.report.residual_crush_m)),
+                f(f64::from(r.report.peak_decel_g)),
+                r.report.clamped_points.to_string(),
+                r.report.finite.to_string(),
             ]);
         }
     }
     table.write(&opts.out, "crush.csv")?;
+    consistency.write(&opts.out, "crush_consistency.csv")?;
 
-    let mut search = Csv::new(&[
-        "steel_modulus_pa",
-        "steel_elastic_limit_m",
-        "steel_yield_strain",
-        "bumper_modulus_pa",
-        "bumper_elastic_limit_m",
-        "b0_kmh",
-        "b1_kmh_per_m",
-        "r2",
-        "crush_56_m",
-        "max_disp_5_kmh_m",
-        "monotonic",
-        "front_over_rear_50",
-        "meets_targets",
-    ]);
-    let mut passing = 0usize;
-    for cand in &grid {
-        let t = cand.table();
-        let c = curve(&car.mesh, &t, &speeds)?;
-        passing += usize::from(c.meets_targets());
-        let l = c.fit;
-        search.row(&[
-            f(f64::from(t.get(MaterialTable::STEEL).modulus_pa)),
-            f(f64::from(cand.elastic_limit_m)),
-            f(f64::from(cand.yield_strain)),
-            f(f64::from(t.get(MaterialTable::BUMPER).modulus_pa)),
-            f(f64::from(cand.bumper_limit_m)),
-            f(l.map_or(f64::NAN, |l| l.b0)),
-            f(l.map_or(f64::NAN, |l| l.b1)),
-            f(l.map_or(f64::NAN, |l| l.r2)),
-            f(f64::from(c.crush_at(56.0).unwrap_or(f32::NAN))),
-            f(f64::from(c.max_disp_at(5.0).unwrap_or(f32::NAN))),
-            c.monotonic().to_string(),
-            f(f64::from(c.front_rear_50().unwrap_or(f32::NAN))),
-            c.meets_targets().to_string(),
-        ]);
-        pb.inc(1);
-    }
-    pb.finish_and_clear();
-    if !grid.is_empty() {
-        search.write(&opts.out, "crush_search.csv")?;
-    }
-
-    // Chart: crush against speed with each fit (speed on y, as Campbell).
-    let mut series = Vec::new();
-    for (name, c) in [("default", &default), ("recommended", &rec)] {
-        series.push(Series {
-            label: format!("{name} materials"),
-            points: c
+    // Chart: speed against crush per car (as Campbell), 10..100 km/h; the
+    // target band at 56 km/h as a line.
+    let mut series: Vec<Series> = curves
+        .iter()
+        .map(|(c, curve)| Series {
+            label: match curve.fit {
+                Some(l) => format!(
+                    "{}: b0 {:.1}, b1 {:.0}, R² {:.2}",
+                    c.car.name, l.b0, l.b1, l.r2
+                ),
+                None => c.car.name.clone(),
+            },
+            points: curve
                 .runs
                 .iter()
+                .filter(|(v, _)| *v <= 100.0)
                 .map(|(v, r)| (f64::from(r.residual_crush_m), f64::from(*v)))
                 .collect(),
-            line: false,
-        });
-        if let Some(l) = c.fit {
-            let cmax = c
-                .runs
-                .iter()
-                .map(|(_, r)| f64::from(r.residual_crush_m))
-                .fold(0.0, f64::max);
-            series.push(Series {
-                label: format!("{name}: V = {:.1} + {:.1} C (R² {:.3})", l.b0, l.b1, l.r2),
-                points: vec![(0.0, l.b0), (cmax, l.b0 + l.b1 * cmax)],
-                line: true,
-            });
-        }
-    }
-    chart::xy(
+            line: true,
+        })
+        .collect();
+    series.push(Series {
+        label: "target at 56 km/h: 0.35-0.75 m".into(),
+        points: vec![
+            (f64::from(CRUSH_56_M.0), 56.0),
+            (f64::from(CRUSH_56_M.1), 56.0),
+        ],
+        line: true,
+    });
+    chart::xy_legend(
         &opts.out.join("crush.svg"),
         &Axes {
-            title: format!(
-                "Residual crush vs impact speed, rigid wall ({}, 1270 kg)",
-                car.name
-            ),
+            title: "Impact speed vs residual crush, rigid wall, one material table".into(),
             x_label: "residual crush C, m".into(),
             y_label: "impact speed V, km/h".into(),
             log_x: false,
             log_y: false,
         },
         &series,
+        Legend::LowerRight,
     )?;
 
-    let rec_summary = rec.summary();
+    let summaries: Vec<Value> = curves
+        .iter()
+        .map(|(c, curve)| curve.summary(&c.car.name, c.mass_kg))
+        .collect();
+    let all_meet = curves.iter().all(|(_, c)| c.meets_targets());
+    let first = summaries.first().cloned().unwrap_or(Value::Null);
     let mut out = json!({
         "experiment": "crush",
-        "mesh": car.name,
+        "mesh": cars.first().map(|c| c.car.name.clone()),
         "quick": opts.quick,
+        "cars": cars.len(),
         "speeds_kmh": speeds,
-        "crush_m": rec.runs.iter().map(|(_, r)| round(f64::from(r.residual_crush_m), 4)).collect::<Vec<_>>(),
-        "default_materials": default.summary(),
-        "default_crush_m": default.runs.iter().map(|(_, r)| round(f64::from(r.residual_crush_m), 4)).collect::<Vec<_>>(),
-        "recommended_materials": table_json(&rec_table),
-        "search_candidates": grid.len(),
-        "search_meeting_targets": passing,
+        "materials": serde_json::to_value(MaterialTable::default()).unwrap_or(Value::Null),
+        "per_car": summaries,
+        "cars_meeting_targets": curves.iter().filter(|(_, c)| c.meets_targets()).count(),
+        "all_meet_targets": all_meet,
+        "crush_m": curves.first().map(|(_, c)| c.runs.iter().map(|(_, r)| round(f64::from(r.residual_crush_m), 4)).collect::<Vec<_>>()),
     });
-    // The headline keys are the recommended materials' figures.
-    if let (Value::Object(o), Value::Object(r)) = (&mut out, rec_summary) {
+    // The headline keys are the first car's figures.
+    if let (Value::Object(o), Value::Object(r)) = (&mut out, first) {
         for (k, v) in r {
-            o.insert(k, v);
+            o.entry(k).or_insert(v);
         }
     }
     Ok(out)

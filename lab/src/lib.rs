@@ -12,8 +12,12 @@
 //! - [`scaling`]: world tick cost against the number of cars (sleeping and
 //!   crashing), skinning cost against vertex count with a memory-bandwidth
 //!   reference measured in the same run;
-//! - [`crush`]: residual crush against impact speed with Campbell's linear
-//!   fit, for the default and the recommended material constants;
+//! - [`crush`]: the crash targets on every car with one material table
+//!   (Campbell fit, crush at 5/56/100 km/h, clamp/NaN/roll, crush across N
+//!   and substeps);
+//! - [`scenes`]: the paper's other scenes (two cars head-on, a slide along
+//!   a wall, a rollover) on every car;
+//! - [`lod`]: per car and error budget, the cheapest N and substeps;
 //! - [`report`]: docs/RESULTS.md from the summaries.
 //!
 //! - [`bandwidth`]: the replication protocol's downstream bits per client
@@ -32,12 +36,15 @@ pub mod chart;
 pub mod crush;
 pub mod error;
 pub mod fit;
+pub mod fleet;
 pub mod mass_spring;
+pub mod lod;
 pub mod output;
 pub mod progress;
 pub mod report;
 pub mod scaling;
 pub mod scene;
+pub mod scenes;
 pub mod stability;
 pub mod timing;
 pub mod tradeoff;

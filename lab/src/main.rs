@@ -6,7 +6,9 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
-use crumple_lab::{bandwidth, crush, report, scaling, stability, tradeoff, LabError, RunOptions};
+use crumple_lab::{
+    bandwidth, crush, lod, report, scaling, scenes, stability, tradeoff, LabError, RunOptions,
+};
 
 #[derive(Parser, Debug)]
 #[command(
@@ -43,6 +45,16 @@ enum Experiment {
     /// Residual crush against speed, Campbell fit, recommended materials.
     Crush(Common),
     Bandwidth(Common),
+    /// The paper's other scenes (car-car, wall slide, rollover) on every car.
+    Scenes(Common),
+    /// Per car and error budget, the cheapest control points and substeps.
+    Lod {
+        #[command(flatten)]
+        common: Common,
+        /// Error budgets, mm (comma-separated or repeated).
+        #[arg(long, value_delimiter = ',', default_values_t = lod::DEFAULT_BUDGETS_MM)]
+        budget_mm: Vec<f64>,
+    },
     /// Every experiment into OUT/<experiment>/ (default car) and
     /// OUT/real-car/ plus OUT/scaling/ (the real car: --mesh, else the cached
     /// Trigger Rally Cordo WRC), then OUT/RESULTS.md.
@@ -76,6 +88,13 @@ fn run(cli: Cli) -> Result<serde_json::Value, LabError> {
         Experiment::Scaling(c) => single(c, scaling::run),
         Experiment::Crush(c) => single(c, crush::run),
         Experiment::Bandwidth(c) => single(c, bandwidth::run_experiment),
+        Experiment::Scenes(c) => single(c, scenes::run),
+        Experiment::Lod { common, budget_mm } => {
+            let o = options(common);
+            let s = lod::run(&o, budget_mm)?;
+            crumple_lab::output::write_summary(&o.out, &s)?;
+            Ok(s)
+        }
         Experiment::All(c) => report::all(&options(c)),
         Experiment::Report { out } => report::write(out),
     }

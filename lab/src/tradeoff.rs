@@ -1,32 +1,52 @@
 //! Experiment `tradeoff`: accuracy against cost.
 //!
-//! Two scenes, the 50 km/h head-on wall crash and a 50 km/h offset pole
-//! impact (post of radius 0.2 m, 0.5 m off the centre line), each run with
-//! `crumple_shared::scenario::run_crash`. The reference is the same scene at
-//! the highest resolution (1000 control points, 32 substeps, XPBD, dense skin
-//! weights k = 0, alpha = 4). Every configuration of the sweep (control
-//! points N, solver, substeps, skin alpha and k) skins the render mesh from
-//! its run's `rest_points` and `damage`; its error is the distance of every
-//! skinned vertex from the reference's (RMS and max over both scenes, mm).
+//! Two scenes at 50 km/h, each run with `crumple_shared::scenario::run_crash`:
+//! the head-on wall crash and an offset pole impact (post of radius 0.2 m,
+//! 0.5 m off the centre line). The reference is the same scene at the
+//! highest resolution (N = 1000 control points, 32 substeps, XPBD); it is
+//! checked for convergence against the same N at 16 substeps (RMS difference
+//! of the control-point displacement field, target <= 5 mm).
 //!
-//! Cost per car per tick, µs: the scene's wall time in `run_crash` (less the
-//! car-model build, timed separately) divided by its ticks (mean of the two
-//! scenes), plus one full positions-only skin rebuild per tick (best of
-//! three): the client's worst case, rebuilding on every tick.
+//! Three errors, every one in mm, RMS over both scenes:
+//! - **simulation error**: the run's control-point displacement field
+//!   against the reference's, at the run's own control points: the
+//!   reference field there is interpolated from the reference's points
+//!   (inverse-distance weights, power 4, the 8 nearest). It does not involve
+//!   skinning.
+//! - **skinning floor**: the reference's own field, interpolated at the
+//!   run's N control points and skinned at those N points with the run's
+//!   skin settings, against the reference skinned with the same settings:
+//!   the error that the level of detail costs even with a perfect
+//!   simulation.
+//! - **skinned error** (`rms_mm`): the run skinned from its own damage
+//!   against the reference skinned with the *same* skin settings (alpha, k).
+//!
+//! Cost per car per tick, µs: the scene's wall time in `run_crash` divided
+//! by its ticks (mean of the two scenes), plus one full positions-only skin
+//! rebuild scaled by the fraction of ticks whose damage changed.
 
 use std::collections::BTreeMap;
 
 use crumple_shared::mesh::RenderMesh;
+use crumple_shared::quant::QDisp;
 use crumple_shared::scenario::{Barrier, CrashConfig, CrashReport};
 use crumple_shared::skin::{SkinParams, SkinWeights, Skinner};
 use crumple_shared::solver::{SimParams, SolverKind};
 use glam::Vec3;
 use serde_json::{json, Value};
 
-use crate::chart::{self, Axes, Series};
+use crate::chart::{self, Axes, Legend, Series};
 use crate::output::{self, f, round, Csv};
 use crate::timing::best_of;
-use crate::{car, progress, scene, LabError, RunOptions};
+use crate::{fleet, progress, scene, LabError, RunOptions};
+
+/// Impact speed of both scenes, km/h.
+pub const SPEED_KMH: f32 = 50.0;
+/// The error budget drawn on the chart, mm.
+pub const ERROR_BUDGET_MM: f64 = 10.0;
+/// Largest RMS difference between the reference and the same N at half
+/// its substeps for the reference to count as converged, mm.
+pub const CONVERGED_MM: f64 = 5.0;
 
 /// A simulation setting.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -48,6 +68,15 @@ pub struct SkinCfg {
     pub k: u16,
 }
 
+/// The default configuration (what the server runs).
+pub const DEFAULT_SIM: SimCfg = SimCfg {
+    n: 60,
+    solver: SolverKind::Xpbd,
+    substeps: 4,
+};
+/// The default skin settings.
+pub const DEFAULT_SKIN: SkinCfg = SkinCfg { alpha: 4.0, k: 8 };
+
 /// One evaluated configuration (both scenes).
 #[derive(Clone, Debug)]
 pub struct Point {
@@ -57,14 +86,18 @@ pub struct Point {
     pub skin: SkinCfg,
     /// Simulation µs per car per tick (mean of the scenes).
     pub sim_us: f64,
-    /// Full skin rebuild µs.
+    /// Skin rebuild µs per tick (full rebuild × changed fraction).
     pub skin_us: f64,
-    /// RMS vertex error over both scenes, mm.
+    /// Skinned RMS vertex error over both scenes, mm.
     pub rms_mm: f64,
-    /// Largest vertex error over both scenes, mm.
+    /// Largest skinned vertex error over both scenes, mm.
     pub max_mm: f64,
-    /// RMS vertex error per scene, mm.
+    /// Skinned RMS error per scene, mm.
     pub scene_rms_mm: Vec<f64>,
+    /// Simulation error (control field), mm.
+    pub sim_err_mm: f64,
+    /// Skinning floor at this N and skin setting, mm.
+    pub floor_mm: f64,
 }
 
 impl Point {
@@ -73,7 +106,13 @@ impl Point {
         self.sim_us + self.skin_us
     }
 
-    fn describe(&self) -> Value {
+    /// Whether this is the default configuration.
+    pub fn is_default(&self) -> bool {
+        self.sim == DEFAULT_SIM && self.skin == DEFAULT_SKIN
+    }
+
+    /// Summary of the point.
+    pub fn describe(&self) -> Value {
         json!({
             "control_points": self.sim.n,
             "solver": solver_name(self.sim.solver),
@@ -85,11 +124,14 @@ impl Point {
             "skin_us": round(self.skin_us, 2),
             "rms_mm": round(self.rms_mm, 3),
             "max_mm": round(self.max_mm, 3),
+            "sim_error_mm": round(self.sim_err_mm, 3),
+            "skin_floor_mm": round(self.floor_mm, 3),
         })
     }
 }
 
-fn solver_name(s: SolverKind) -> &'static str {
+/// Name of a solver.
+pub fn solver_name(s: SolverKind) -> &'static str {
     match s {
         SolverKind::Xpbd => "xpbd",
         SolverKind::Pbd => "pbd",
@@ -112,12 +154,12 @@ fn sweep(quick: bool) -> Sweep {
             ns: vec![12, 24, 60, 120],
             solvers,
             substeps: vec![2, 4],
-            alphas: vec![3.0, 4.0],
+            alphas: vec![4.0],
             ks: vec![8, 0],
             reference: SimCfg {
                 n: 250,
                 solver: SolverKind::Xpbd,
-                substeps: 16,
+                substeps: 32,
             },
         }
     } else {
@@ -150,16 +192,17 @@ pub fn scenes() -> [(&'static str, Barrier); 2] {
     ]
 }
 
-/// Runs one scene with `run_crash` and its timed replica; returns the report
-/// with the simulation µs per tick and the fraction of ticks whose damage
-/// changed.
-fn crash(
+/// Runs one scene and its timing; returns the report with the simulation
+/// µs per tick and the fraction of ticks whose damage changed.
+pub fn crash(
     mesh: &RenderMesh,
+    mass_kg: f32,
     sim: SimCfg,
     barrier: Barrier,
 ) -> Result<(CrashReport, f64, f64), LabError> {
     let cfg = CrashConfig {
-        speed_kmh: 50.0,
+        speed_kmh: SPEED_KMH,
+        mass_kg,
         control_points: sim.n,
         sim: SimParams {
             solver: sim.solver,
@@ -174,30 +217,248 @@ fn crash(
     Ok((report, t.us_per_tick(), changed))
 }
 
-/// Skinned positions of `mesh` for a run.
-fn skinned(
-    mesh: &RenderMesh,
-    weights: &SkinWeights,
-    report: &CrashReport,
-) -> Result<Vec<Vec3>, LabError> {
-    let mut s = Skinner::positions_only(mesh, weights.clone())?;
-    s.rebuild_full(&report.damage)?;
-    Ok(s.positions().to_vec())
+fn disp(r: &CrashReport) -> Vec<Vec3> {
+    r.damage.iter().map(|q| q.to_metres()).collect()
+}
+
+/// A displacement field sampled at `from` points, interpolated at `at`
+/// points: inverse-distance weights of power 4 over the 8 nearest samples
+/// (a sample within 0.1 mm is taken as it is).
+pub fn interpolate(from: &[Vec3], values: &[Vec3], at: &[Vec3]) -> Vec<Vec3> {
+    const NEAREST: usize = 8;
+    at.iter()
+        .map(|q| {
+            let mut near: Vec<(f32, usize)> = from
+                .iter()
+                .enumerate()
+                .map(|(i, p)| (p.distance_squared(*q), i))
+                .collect();
+            let k = NEAREST.min(near.len());
+            if k == 0 {
+                return Vec3::ZERO;
+            }
+            near.select_nth_unstable_by(k - 1, |a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+            near.truncate(k);
+            if let Some(&(d2, i)) = near.iter().min_by(|a, b| a.0.total_cmp(&b.0)) {
+                if d2 < 1e-8 {
+                    return values[i];
+                }
+            }
+            let (mut sum, mut wsum) = (Vec3::ZERO, 0.0f32);
+            for (d2, i) in near {
+                let w = 1.0 / (d2 * d2);
+                sum += values[i] * w;
+                wsum += w;
+            }
+            sum / wsum
+        })
+        .collect()
 }
 
 /// Sum of squared errors (mm²) and the largest error (mm).
-fn errors(a: &[Vec3], b: &[Vec3]) -> (f64, f64) {
+pub fn errors(a: &[Vec3], b: &[Vec3]) -> (f64, f64) {
     a.iter().zip(b).fold((0.0, 0.0f64), |(sum, max), (p, q)| {
         let d = f64::from(p.distance(*q)) * 1000.0;
         (sum + d * d, max.max(d))
     })
 }
 
+/// Skinned positions of `mesh` from displacements.
+pub fn skin(mesh: &RenderMesh, weights: &SkinWeights, d: &[QDisp]) -> Result<Vec<Vec3>, LabError> {
+    let mut s = Skinner::positions_only(mesh, weights.clone())?;
+    s.rebuild_full(d)?;
+    Ok(s.positions().to_vec())
+}
+
+fn quantised(v: &[Vec3]) -> Vec<QDisp> {
+    v.iter().map(|d| QDisp::from_metres(*d)).collect()
+}
+
+/// The converged reference of one car: a report per scene and the
+/// convergence check.
+#[derive(Clone, Debug)]
+pub struct Reference {
+    /// Its setting.
+    pub cfg: SimCfg,
+    /// One report per scene of [`scenes`].
+    pub reports: Vec<CrashReport>,
+    /// RMS difference of the control field against half the substeps, mm.
+    pub convergence_rms_mm: f64,
+    /// Residual crush of the two runs per scene `(reference, half)`.
+    pub crush_m: Vec<(f32, f32)>,
+}
+
+impl Reference {
+    /// Runs the reference of `mesh` (and its half-substep check).
+    pub fn run(mesh: &RenderMesh, mass_kg: f32, cfg: SimCfg) -> Result<Self, LabError> {
+        let half = SimCfg {
+            substeps: (cfg.substeps / 2).max(1),
+            ..cfg
+        };
+        let mut reports = Vec::new();
+        let (mut sum, mut count) = (0.0, 0usize);
+        let mut crush_m = Vec::new();
+        for (_, barrier) in scenes() {
+            let (r, _, _) = crash(mesh, mass_kg, cfg, barrier)?;
+            let (h, _, _) = crash(mesh, mass_kg, half, barrier)?;
+            let (s, _) = errors(&disp(&r), &disp(&h));
+            sum += s;
+            count += r.damage.len();
+            crush_m.push((r.residual_crush_m, h.residual_crush_m));
+            reports.push(r);
+        }
+        Ok(Self {
+            cfg,
+            reports,
+            convergence_rms_mm: (sum / count.max(1) as f64).sqrt(),
+            crush_m,
+        })
+    }
+
+    /// Whether the convergence check passes.
+    pub fn converged(&self) -> bool {
+        self.convergence_rms_mm <= CONVERGED_MM
+    }
+}
+
+/// Skin-dependent pieces, computed once per setting: the reference skinned
+/// per scene, and per N the floor.
+pub struct Evaluator<'a> {
+    mesh: &'a RenderMesh,
+    reference: &'a Reference,
+    /// Reference skinned per (alpha bits, k), per scene.
+    ref_skinned: BTreeMap<(u32, u16), Vec<Vec<Vec3>>>,
+    /// Weights and full-rebuild µs per (N, alpha bits, k).
+    weights: BTreeMap<(u32, u32, u16), (SkinWeights, f64)>,
+    /// Floor (sum of squares mm², per scene) per (N, alpha bits, k).
+    floors: BTreeMap<(u32, u32, u16), f64>,
+}
+
+impl std::fmt::Debug for Evaluator<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Evaluator").finish_non_exhaustive()
+    }
+}
+
+impl<'a> Evaluator<'a> {
+    /// An evaluator against `reference`.
+    pub fn new(mesh: &'a RenderMesh, reference: &'a Reference) -> Self {
+        Self {
+            mesh,
+            reference,
+            ref_skinned: BTreeMap::new(),
+            weights: BTreeMap::new(),
+            floors: BTreeMap::new(),
+        }
+    }
+
+    fn ref_skinned(&mut self, skin_cfg: SkinCfg) -> Result<&Vec<Vec<Vec3>>, LabError> {
+        let key = (skin_cfg.alpha.to_bits(), skin_cfg.k);
+        if !self.ref_skinned.contains_key(&key) {
+            let rest = &self.reference.reports[0].rest_points;
+            let w = SkinWeights::compute(
+                rest,
+                &self.mesh.positions,
+                &SkinParams {
+                    alpha: skin_cfg.alpha,
+                    k: skin_cfg.k,
+                },
+            )?;
+            let mut per_scene = Vec::new();
+            for r in &self.reference.reports {
+                per_scene.push(skin(self.mesh, &w, &r.damage)?);
+            }
+            self.ref_skinned.insert(key, per_scene);
+        }
+        self.ref_skinned
+            .get(&key)
+            .ok_or_else(|| LabError::Empty("reference skin".into()))
+    }
+
+    fn weights(&mut self, rest: &[Vec3], skin_cfg: SkinCfg) -> Result<(SkinWeights, f64), LabError> {
+        let key = (rest.len() as u32, skin_cfg.alpha.to_bits(), skin_cfg.k);
+        if let Some(w) = self.weights.get(&key) {
+            return Ok(w.clone());
+        }
+        let w = SkinWeights::compute(
+            rest,
+            &self.mesh.positions,
+            &SkinParams {
+                alpha: skin_cfg.alpha,
+                k: skin_cfg.k,
+            },
+        )?;
+        let mut s = Skinner::positions_only(self.mesh, w.clone())?;
+        let dmg = vec![QDisp::from_metres(Vec3::splat(0.01)); rest.len()];
+        let secs = best_of(3, || {
+            let _ = s.rebuild_full(&dmg);
+        });
+        self.weights.insert(key, (w.clone(), secs * 1e6));
+        Ok((w, secs * 1e6))
+    }
+
+    /// The skinning floor at the N points `rest` with `skin_cfg`: RMS mm
+    /// over both scenes.
+    pub fn floor_mm(&mut self, rest: &[Vec3], skin_cfg: SkinCfg) -> Result<f64, LabError> {
+        let key = (rest.len() as u32, skin_cfg.alpha.to_bits(), skin_cfg.k);
+        if let Some(s) = self.floors.get(&key) {
+            return Ok(*s);
+        }
+        let (w, _) = self.weights(rest, skin_cfg)?;
+        let refs = self.ref_skinned(skin_cfg)?.clone();
+        let (mut sum, mut count) = (0.0, 0usize);
+        for (r, refp) in self.reference.reports.iter().zip(&refs) {
+            let field = interpolate(&r.rest_points, &disp(r), rest);
+            let p = skin(self.mesh, &w, &quantised(&field))?;
+            sum += errors(&p, refp).0;
+            count += p.len();
+        }
+        let rms = (sum / count.max(1) as f64).sqrt();
+        self.floors.insert(key, rms);
+        Ok(rms)
+    }
+
+    /// Simulation error of runs (one per scene), RMS mm over both scenes.
+    pub fn sim_error_mm(&self, runs: &[CrashReport]) -> f64 {
+        let (mut sum, mut count) = (0.0, 0usize);
+        for (run, r) in runs.iter().zip(&self.reference.reports) {
+            let field = interpolate(&r.rest_points, &disp(r), &run.rest_points);
+            sum += errors(&disp(run), &field).0;
+            count += run.damage.len();
+        }
+        (sum / count.max(1) as f64).sqrt()
+    }
+
+    /// Skinned error of runs (one per scene) with `skin_cfg`: `(RMS mm over
+    /// both scenes, largest mm, RMS per scene, full rebuild µs)`.
+    pub fn skinned_error(
+        &mut self,
+        runs: &[CrashReport],
+        skin_cfg: SkinCfg,
+    ) -> Result<(f64, f64, Vec<f64>, f64), LabError> {
+        let rest = &runs[0].rest_points;
+        let (w, us) = self.weights(rest, skin_cfg)?;
+        let refs = self.ref_skinned(skin_cfg)?.clone();
+        let (mut sum, mut max, mut count) = (0.0, 0.0f64, 0usize);
+        let mut per_scene = Vec::new();
+        for (run, refp) in runs.iter().zip(&refs) {
+            let p = skin(self.mesh, &w, &run.damage)?;
+            let (s, m) = errors(&p, refp);
+            sum += s;
+            max = max.max(m);
+            count += p.len();
+            per_scene.push((s / p.len().max(1) as f64).sqrt());
+        }
+        Ok(((sum / count.max(1) as f64).sqrt(), max, per_scene, us))
+    }
+}
+
 /// Runs the experiment and returns its summary.
 pub fn run(opts: &RunOptions) -> Result<Value, LabError> {
     output::ensure_dir(&opts.out)?;
-    let car = car::load(opts.mesh.as_deref())?;
-    let mesh = &car.mesh;
+    let fc = fleet::load(opts.mesh.as_deref())?;
+    let mesh = &fc.car.mesh;
+    let mass = fc.mass_kg;
     let sw = sweep(opts.quick);
     let scenes = scenes();
     let nv = mesh.positions.len();
@@ -214,25 +475,11 @@ pub fn run(opts: &RunOptions) -> Result<Value, LabError> {
             }
         }
     }
-    let pb = progress::bar((sims.len() + 1) as u64 * scenes.len() as u64, "tradeoff");
+    let pb = progress::bar(sims.len() as u64 + 1, "tradeoff");
+    let reference = Reference::run(mesh, mass, sw.reference)?;
+    pb.inc(1);
+    let mut eval = Evaluator::new(mesh, &reference);
 
-    // Reference.
-    let ref_skin = SkinParams { alpha: 4.0, k: 0 };
-    let mut reference = Vec::new();
-    let mut ref_figures = Vec::new();
-    for (_, barrier) in &scenes {
-        let (report, _, _) = crash(mesh, sw.reference, *barrier)?;
-        ref_figures.push(json!({
-            "residual_crush_m": round(f64::from(report.residual_crush_m), 4),
-            "largest_point_displacement_m": round(max_disp(&report), 4),
-        }));
-        let w = SkinWeights::compute(&report.rest_points, &mesh.positions, &ref_skin)?;
-        reference.push(skinned(mesh, &w, &report)?);
-        pb.inc(1);
-    }
-
-    // Weights and skin cost per (N, alpha, k), built on first use.
-    let mut weights: BTreeMap<(u32, u32, u16), (SkinWeights, f64)> = BTreeMap::new();
     let mut points = Vec::new();
     let mut runs = Csv::new(&[
         "scene",
@@ -246,6 +493,7 @@ pub fn run(opts: &RunOptions) -> Result<Value, LabError> {
         "peak_decel_g",
         "finite",
         "max_deviation_ok",
+        "clamped_points",
         "max_point_displacement_m",
     ]);
     for sim in &sims {
@@ -253,7 +501,7 @@ pub fn run(opts: &RunOptions) -> Result<Value, LabError> {
         let mut sim_us = 0.0;
         let mut changed = 0.0;
         for (name, barrier) in &scenes {
-            let (report, us, ch) = crash(mesh, *sim, *barrier)?;
+            let (report, us, ch) = crash(mesh, mass, *sim, *barrier)?;
             runs.row(&[
                 (*name).into(),
                 sim.n.to_string(),
@@ -266,52 +514,34 @@ pub fn run(opts: &RunOptions) -> Result<Value, LabError> {
                 f(f64::from(report.peak_decel_g)),
                 report.finite.to_string(),
                 report.max_deviation_ok.to_string(),
+                report.clamped_points.to_string(),
                 f(max_disp(&report)),
             ]);
             sim_us += us / scenes.len() as f64;
             changed += ch / scenes.len() as f64;
             reports.push(report);
-            pb.inc(1);
         }
+        let sim_err_mm = eval.sim_error_mm(&reports);
         for &alpha in &sw.alphas {
             for &k in &sw.ks {
-                let key = (sim.n, alpha.to_bits(), k);
-                if let std::collections::btree_map::Entry::Vacant(slot) = weights.entry(key) {
-                    let w = SkinWeights::compute(
-                        &reports[0].rest_points,
-                        &mesh.positions,
-                        &SkinParams { alpha, k },
-                    )?;
-                    let mut s = Skinner::positions_only(mesh, w.clone())?;
-                    let dmg = reports[0].damage.clone();
-                    let secs = best_of(3, || {
-                        let _ = s.rebuild_full(&dmg);
-                    });
-                    slot.insert((w, secs * 1e6));
-                }
-                let Some((w, skin_us)) = weights.get(&key) else {
-                    continue;
-                };
-                let (mut sum, mut max) = (0.0, 0.0f64);
-                let mut scene_rms_mm = Vec::new();
-                for (report, refp) in reports.iter().zip(&reference) {
-                    let p = skinned(mesh, w, report)?;
-                    let (s, m) = errors(&p, refp);
-                    sum += s;
-                    max = max.max(m);
-                    scene_rms_mm.push((s / nv as f64).sqrt());
-                }
+                let skin_cfg = SkinCfg { alpha, k };
+                let (rms_mm, max_mm, scene_rms_mm, full_us) =
+                    eval.skinned_error(&reports, skin_cfg)?;
+                let floor_mm = eval.floor_mm(&reports[0].rest_points, skin_cfg)?;
                 points.push(Point {
                     sim: *sim,
-                    skin: SkinCfg { alpha, k },
+                    skin: skin_cfg,
                     sim_us,
-                    skin_us: *skin_us * changed,
-                    rms_mm: (sum / (nv * scenes.len()) as f64).sqrt(),
-                    max_mm: max,
+                    skin_us: full_us * changed,
+                    rms_mm,
+                    max_mm,
                     scene_rms_mm,
+                    sim_err_mm,
+                    floor_mm,
                 });
             }
         }
+        pb.inc(1);
     }
     pb.finish_and_clear();
     runs.write(&opts.out, "tradeoff_runs.csv")?;
@@ -330,7 +560,10 @@ pub fn run(opts: &RunOptions) -> Result<Value, LabError> {
         "max_mm",
         "rms_wall_mm",
         "rms_pole_mm",
+        "sim_error_mm",
+        "skin_floor_mm",
         "pareto",
+        "default",
     ]);
     for (i, p) in points.iter().enumerate() {
         table.row(&[
@@ -346,12 +579,24 @@ pub fn run(opts: &RunOptions) -> Result<Value, LabError> {
             f(p.max_mm),
             f(p.scene_rms_mm.first().copied().unwrap_or(f64::NAN)),
             f(p.scene_rms_mm.get(1).copied().unwrap_or(f64::NAN)),
+            f(p.sim_err_mm),
+            f(p.floor_mm),
             front.contains(&i).to_string(),
+            p.is_default().to_string(),
         ]);
     }
     table.write(&opts.out, "tradeoff.csv")?;
 
-    // Chart: one colour per N, the front as a line.
+    let default = points
+        .iter()
+        .find(|p| p.is_default())
+        .ok_or_else(|| LabError::Empty("no default configuration in the sweep".into()))?;
+
+    // Chart: one colour per N, the front as a line, the default marked, the
+    // error budget as a horizontal line.
+    let (c_lo, c_hi) = points.iter().fold((f64::INFINITY, 0.0f64), |(lo, hi), p| {
+        (lo.min(p.cost_us()), hi.max(p.cost_us()))
+    });
     let mut series: Vec<Series> = sw
         .ns
         .iter()
@@ -373,77 +618,104 @@ pub fn run(opts: &RunOptions) -> Result<Value, LabError> {
             .collect(),
         line: true,
     });
-    chart::xy(
+    series.push(Series {
+        label: format!("error budget {ERROR_BUDGET_MM} mm"),
+        points: vec![(c_lo, ERROR_BUDGET_MM), (c_hi, ERROR_BUDGET_MM)],
+        line: true,
+    });
+    series.push(Series {
+        label: format!(
+            "default: N = 60, XPBD, 4 substeps, alpha 4, k 8 ({:.1} mm)",
+            default.rms_mm
+        ),
+        points: vec![(default.cost_us(), default.rms_mm.max(1e-3))],
+        line: true,
+    });
+    chart::xy_legend(
         &opts.out.join("tradeoff.svg"),
         &Axes {
             title: format!(
-                "Vertex error vs cost ({}, wall + pole at 50 km/h; reference N = {}, {} substeps, dense)",
-                car.name, sw.reference.n, sw.reference.substeps
+                "Skinned error vs cost ({}, wall + pole at 50 km/h; reference N = {}, {} substeps)",
+                fc.car.name, sw.reference.n, sw.reference.substeps
             ),
-            x_label: "cost per car per tick, µs (simulation + one full skin rebuild)".into(),
-            y_label: "RMS vertex error, mm".into(),
+            x_label: "cost per car per tick, µs (simulation + skin rebuilds)".into(),
+            y_label: "RMS vertex error vs reference (same skin), mm".into(),
             log_x: true,
             log_y: true,
         },
         &series,
+        Legend::UpperRight,
     )?;
 
-    let cheapest = points
-        .iter()
-        .filter(|p| p.rms_mm <= 5.0)
-        .min_by(|a, b| a.cost_us().total_cmp(&b.cost_us()));
-    let default = points.iter().find(|p| {
-        p.sim.n == 60
-            && p.sim.solver == SolverKind::Xpbd
-            && p.sim.substeps == 4
-            && p.skin.alpha == 4.0
-            && p.skin.k == 8
-    });
-    let default = default
-        .or_else(|| {
-            points
-                .iter()
-                .find(|p| p.sim.n == 60 && p.sim.solver == SolverKind::Xpbd && p.sim.substeps == 4)
-        })
-        .ok_or_else(|| LabError::Empty("no default configuration in the sweep".into()))?;
-    // RMS error against N for the default solver setting (XPBD, 4 substeps,
-    // alpha 4, k 8): the falling curve the tests check.
-    let by_n: Vec<Value> = sw
+    let within = |budget: f64| {
+        points
+            .iter()
+            .filter(|p| p.rms_mm <= budget)
+            .min_by(|a, b| a.cost_us().total_cmp(&b.cost_us()))
+    };
+    // Errors against N at the default solver and skin settings.
+    let by_n: Vec<&Point> = sw
         .ns
         .iter()
         .filter_map(|&n| {
-            points
-                .iter()
-                .find(|p| {
-                    p.sim.n == n
-                        && p.sim.solver == SolverKind::Xpbd
-                        && p.sim.substeps == 4
-                        && p.skin.alpha == 4.0
-                        && p.skin.k == 8
-                })
-                .map(|p| json!({"control_points": n, "rms_mm": round(p.rms_mm, 3), "cost_us": round(p.cost_us(), 2)}))
+            points.iter().find(|p| {
+                p.sim.n == n
+                    && p.sim.solver == DEFAULT_SIM.solver
+                    && p.sim.substeps == DEFAULT_SIM.substeps
+                    && p.skin == DEFAULT_SKIN
+            })
         })
         .collect();
+    let falls = by_n.windows(2).all(|w| w[1].rms_mm < w[0].rms_mm);
+    let within_floor = by_n.iter().all(|p| p.rms_mm <= 1.5 * p.floor_mm);
+    let pole = &reference.reports[1];
     Ok(json!({
         "experiment": "tradeoff",
-        "mesh": car.name,
+        "mesh": fc.car.name,
+        "mass_kg": mass,
         "vertices": nv,
         "quick": opts.quick,
         "reference": {
             "control_points": sw.reference.n,
             "substeps": sw.reference.substeps,
             "solver": "xpbd",
-            "alpha": 4.0,
-            "k": 0,
-            "scenes": ref_figures,
+            "skin": "the run's own (alpha, k)",
+            "convergence_substeps": (sw.reference.substeps / 2).max(1),
+            "convergence_rms_mm": round(reference.convergence_rms_mm, 3),
+            "converged": reference.converged(),
+            "scenes": scenes.iter().zip(&reference.reports).zip(&reference.crush_m).map(|(((name, _), r), c)| json!({
+                "scene": name,
+                "residual_crush_m": round(f64::from(r.residual_crush_m), 4),
+                "residual_crush_half_substeps_m": round(f64::from(c.1), 4),
+                "largest_point_displacement_m": round(max_disp(r), 4),
+                "clamped_points": r.clamped_points,
+                "finite": r.finite,
+            })).collect::<Vec<_>>(),
         },
+        "pole_sane": pole.finite && pole.clamped_points == 0 && pole.residual_crush_m >= -0.005,
+        "pole_reference_crush_m": round(f64::from(pole.residual_crush_m), 4),
+        "pole_reference_clamped_points": pole.clamped_points,
         "best_rms_mm": round(points.iter().map(|p| p.rms_mm).fold(f64::INFINITY, f64::min), 3),
         "configurations": points.len(),
-        "cheapest_within_5mm": cheapest.map(Point::describe),
+        "error_budget_mm": ERROR_BUDGET_MM,
+        "cheapest_within_budget": within(ERROR_BUDGET_MM).map(Point::describe),
+        "cheapest_within_5mm": within(5.0).map(Point::describe),
+        "default": default.describe(),
         "default_rms_mm": round(default.rms_mm, 3),
         "default_max_mm": round(default.max_mm, 3),
         "default_cost_us": round(default.cost_us(), 2),
-        "rms_by_control_points": by_n,
+        "default_sim_error_mm": round(default.sim_err_mm, 3),
+        "default_skin_floor_mm": round(default.floor_mm, 3),
+        "rms_by_control_points": by_n.iter().map(|p| json!({
+            "control_points": p.sim.n,
+            "rms_mm": round(p.rms_mm, 3),
+            "sim_error_mm": round(p.sim_err_mm, 3),
+            "skin_floor_mm": round(p.floor_mm, 3),
+            "over_floor": round(p.rms_mm / p.floor_mm.max(1e-9), 3),
+            "cost_us": round(p.cost_us(), 2),
+        })).collect::<Vec<_>>(),
+        "skinned_error_falls_with_n": falls,
+        "within_1_5x_floor_at_every_n": within_floor,
         "pareto_front": front.iter().map(|&i| points[i].describe()).collect::<Vec<_>>(),
     }))
 }
@@ -470,7 +742,7 @@ pub fn pareto(points: &[Point]) -> Vec<usize> {
 }
 
 /// Largest permanent displacement of a control point, m.
-fn max_disp(r: &CrashReport) -> f64 {
+pub fn max_disp(r: &CrashReport) -> f64 {
     r.damage
         .iter()
         .map(|q| f64::from(q.to_metres().length()))

@@ -1,6 +1,16 @@
-//! Reproducible test scenes: a car driven head-on (or offset) into a rigid
-//! wall or post, backed off and left to settle, with the figures that the
-//! demo, the tests and the lab report.
+//! Reproducible test scenes, with the figures that the demo, the tests and
+//! the lab report:
+//! - [`run_crash`]: a car driven head-on (or offset) into a rigid wall or
+//!   post, backed off and left to settle;
+//! - [`run_car_car`]: two identical cars head-on, each at the impact speed,
+//!   against one car into the wall at that speed (the textbook equivalence);
+//! - [`run_wall_slide`]: a car sliding along a wall at a shallow angle;
+//! - [`run_rollover`]: a car driven with its left wheels up a ramp, rolling
+//!   over onto a (thin, rigid) apron.
+//!
+//! Every scene records, per car and tick: finiteness, the deviation bound,
+//! the body's tilt, its mechanical energy (kinetic plus gravitational) while
+//! no engine drives it, and its speed after the first contact.
 
 use std::sync::Arc;
 
@@ -12,7 +22,8 @@ use crate::mesh::RenderMesh;
 use crate::quant::QDisp;
 use crate::solver::{MaterialTable, SimParams};
 use crate::world::{
-    CarId, CarInput, CarModel, Obstacle, Spawn, TickStats, World, WorldError, WorldParams,
+    CarId, CarInput, CarModel, CarSnapshot, Obstacle, Spawn, TickStats, World, WorldError,
+    WorldParams,
 };
 
 /// What the car hits.
@@ -86,6 +97,22 @@ pub struct CrashReport {
     pub peak_decel_g: f32,
     /// Digest of the final quantised damage state.
     pub state_digest: Digest,
+    /// Largest tilt of the body during the run, degrees: the angle between
+    /// the car's up axis and the vertical, which bounds both roll and pitch
+    /// (and reads 180 for a car on its roof).
+    pub max_roll_pitch_deg: f32,
+    /// Control points at the deviation clamp at the end (within 1 mm of
+    /// their bound).
+    pub clamped_points: u32,
+    /// Largest mechanical energy of the car (rigid kinetic energy, linear
+    /// and rotational, plus gravitational energy from the start height)
+    /// during the impact phase, over the kinetic energy at the start. The
+    /// engine is off then, so above 1 energy was created.
+    pub max_energy_ratio: f32,
+    /// Largest speed of the car after its first contact during the impact
+    /// phase, over its speed at that contact (above 1: the impact sped the
+    /// car up).
+    pub rebound_speed_ratio: f32,
     /// The final quantised damage of the car.
     #[serde(skip)]
     pub damage: Vec<QDisp>,
@@ -100,6 +127,8 @@ const IMPACT_S: f32 = 3.0;
 const BACK_OFF_S: f32 = 1.0;
 /// Longest settling phase, s.
 const SETTLE_S: f32 = 6.0;
+/// A point this close to its deviation bound counts as clamped, m.
+const CLAMP_TOL_M: f32 = 0.001;
 
 /// The car model of a crash scene (control mesh and the scene's materials).
 pub fn crash_model(mesh: &RenderMesh, cfg: &CrashConfig) -> Result<Arc<CarModel>, WorldError> {
@@ -108,13 +137,17 @@ pub fn crash_model(mesh: &RenderMesh, cfg: &CrashConfig) -> Result<Arc<CarModel>
     Ok(Arc::new(model))
 }
 
+fn empty_world(cfg: &CrashConfig) -> Result<World, WorldError> {
+    World::new(WorldParams {
+        sim: cfg.sim,
+        ..WorldParams::default()
+    })
+}
+
 /// The world of a crash scene: the barrier `gap_m` ahead of the nose and the
 /// car at the origin, facing it at the impact speed.
 pub fn crash_world(model: Arc<CarModel>, cfg: &CrashConfig) -> Result<(World, CarId), WorldError> {
-    let mut world = World::new(WorldParams {
-        sim: cfg.sim,
-        ..WorldParams::default()
-    })?;
+    let mut world = empty_world(cfg)?;
     let barrier_x = model.bounds.1.x + cfg.gap_m;
     world.add_obstacle(match cfg.barrier {
         Barrier::Wall => Obstacle::Wall {
@@ -155,93 +188,458 @@ pub fn run_crash_with(
     cfg: &CrashConfig,
     step: &mut Stepper<'_>,
 ) -> Result<CrashReport, WorldError> {
-    let (mut world, car) = crash_world(crash_model(mesh, cfg)?, cfg)?;
-    let speed = cfg.speed_kmh / 3.6;
-    let dt = cfg.sim.dt;
-    let mut deviation_ok = true;
-    let mut finite = true;
-    let mut peak_decel = 0.0f32;
-    let mut check = |world: &World| -> Result<(), WorldError> {
-        let d = world.deformable(car)?;
-        deviation_ok &= d.within_deviation(1e-4);
-        finite &= d.positions().iter().all(|p| p.is_finite());
-        Ok(())
-    };
-    let ticks = |s: f32| (s / dt).ceil() as u64;
-    // Impact: coast until the car has touched and stopped or bounced back.
-    let mut touched = false;
-    let mut last_v = speed;
-    for _ in 0..ticks(IMPACT_S) {
-        let stats = step(&mut world, &[(car, CarInput::default())]);
-        check(&world)?;
-        let v = world.snapshot(car)?.linvel.x;
-        peak_decel = peak_decel.max((last_v - v) / dt / 9.81);
-        last_v = v;
-        touched |= stats.contacts > 0;
-        if touched && v <= 0.0 {
-            break;
-        }
-    }
-    // Back off, then brake and let the structure settle.
-    let reverse = CarInput {
-        throttle: -0.6,
-        ..CarInput::default()
-    };
-    for _ in 0..ticks(BACK_OFF_S) {
-        step(&mut world, &[(car, reverse)]);
-        check(&world)?;
-    }
-    let hold = CarInput {
-        brake: 1.0,
-        ..CarInput::default()
-    };
-    for _ in 0..ticks(SETTLE_S) {
-        step(&mut world, &[(car, hold)]);
-        check(&world)?;
-        if world.is_asleep(car)? {
-            break;
-        }
-    }
-    report(&world, car, cfg, deviation_ok, finite, peak_decel)
+    let (world, car) = crash_world(crash_model(mesh, cfg)?, cfg)?;
+    let mut scene = Scene::new(world, &[car])?;
+    scene.impact(step, Impact::UntilStopped)?;
+    scene.back_off(step)?;
+    scene.settle(step)?;
+    scene.report(0, cfg)
 }
 
-fn report(
-    world: &World,
+/// What one car's run looked like, tick by tick.
+#[derive(Clone, Debug)]
+struct Track {
     car: CarId,
-    cfg: &CrashConfig,
-    max_deviation_ok: bool,
+    /// Heading at the start (unit, horizontal).
+    heading: Vec3,
+    mass_kg: f32,
+    inertia: Vec3,
+    start_y: f32,
+    start_kinetic_j: f32,
+    deviation_ok: bool,
     finite: bool,
     peak_decel_g: f32,
-) -> Result<CrashReport, WorldError> {
-    let model = world.model(car)?;
-    let damage = world.damage(car)?;
-    let rest = &model.control.rest;
-    let disp: Vec<Vec3> = damage.points().iter().map(|q| q.to_metres()).collect();
-    let extent = |pts: &mut dyn Iterator<Item = f32>| {
-        let (lo, hi) = pts.fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), x| {
-            (lo.min(x), hi.max(x))
-        });
-        hi - lo
+    max_tilt_deg: f32,
+    max_energy_j: f32,
+    /// Speed at the first contact, m/s (`None` before it).
+    impact_speed: Option<f32>,
+    max_speed_after: f32,
+    last_v: Vec3,
+}
+
+impl Track {
+    fn energy(&self, s: &CarSnapshot, gravity: f32) -> f32 {
+        let w = s.rotation.inverse() * s.angvel;
+        0.5 * self.mass_kg * s.linvel.length_squared()
+            + 0.5 * (self.inertia * w * w).element_sum()
+            + self.mass_kg * gravity * (s.position.y - self.start_y)
+    }
+}
+
+/// How the impact phase ends.
+#[derive(Clone, Copy, Debug)]
+enum Impact {
+    /// Once something touched and every car has stopped moving forward (or
+    /// [`IMPACT_S`] passed).
+    UntilStopped,
+    /// After this many seconds.
+    For(f32),
+}
+
+/// A scene being run: the world and a track per watched car.
+struct Scene {
+    world: World,
+    tracks: Vec<Track>,
+}
+
+impl Scene {
+    fn new(world: World, cars: &[CarId]) -> Result<Self, WorldError> {
+        let mut tracks = Vec::with_capacity(cars.len());
+        for &car in cars {
+            let s = world.snapshot(car)?;
+            let model = world.model(car)?;
+            let mut heading = s.rotation * Vec3::X;
+            heading.y = 0.0;
+            let heading = heading.normalize_or_zero();
+            let mut t = Track {
+                car,
+                heading,
+                mass_kg: model.mass_kg,
+                inertia: model.principal_inertia(),
+                start_y: s.position.y,
+                start_kinetic_j: 0.0,
+                deviation_ok: true,
+                finite: true,
+                peak_decel_g: 0.0,
+                max_tilt_deg: 0.0,
+                max_energy_j: 0.0,
+                impact_speed: None,
+                max_speed_after: 0.0,
+                last_v: s.linvel,
+            };
+            t.start_kinetic_j = t.energy(&s, world.params().gravity_m_s2);
+            t.max_energy_j = t.start_kinetic_j;
+            tracks.push(t);
+        }
+        Ok(Self { world, tracks })
+    }
+
+    /// Records one tick; `coasting`: no engine drives the cars (energy and
+    /// speed are checked), `contact`: the tick had contacts.
+    fn watch(&mut self, coasting: bool, contact: bool) -> Result<(), WorldError> {
+        let dt = self.world.params().sim.dt;
+        let g = self.world.params().gravity_m_s2;
+        for t in &mut self.tracks {
+            let d = self.world.deformable(t.car)?;
+            t.deviation_ok &= d.within_deviation(1e-4);
+            t.finite &= d.positions().iter().all(|p| p.is_finite());
+            let s = self.world.snapshot(t.car)?;
+            t.finite &= s.position.is_finite() && s.linvel.is_finite() && s.angvel.is_finite();
+            let up = (s.rotation * Vec3::Y).y.clamp(-1.0, 1.0);
+            t.max_tilt_deg = t.max_tilt_deg.max(up.acos().to_degrees());
+            if coasting {
+                let decel = (t.last_v - s.linvel).dot(t.heading) / dt / g;
+                t.peak_decel_g = t.peak_decel_g.max(decel);
+                t.max_energy_j = t.max_energy_j.max(t.energy(&s, g));
+                let speed = s.linvel.length();
+                match t.impact_speed {
+                    None if contact => t.impact_speed = Some(t.last_v.length()),
+                    Some(_) => t.max_speed_after = t.max_speed_after.max(speed),
+                    None => {}
+                }
+            }
+            t.last_v = s.linvel;
+        }
+        Ok(())
+    }
+
+    fn tick(
+        &mut self,
+        step: &mut Stepper<'_>,
+        input: CarInput,
+        coasting: bool,
+    ) -> Result<TickStats, WorldError> {
+        let inputs: Vec<(CarId, CarInput)> = self.tracks.iter().map(|t| (t.car, input)).collect();
+        let stats = step(&mut self.world, &inputs);
+        self.watch(coasting, stats.contacts > 0)?;
+        Ok(stats)
+    }
+
+    fn ticks(&self, seconds: f32) -> u64 {
+        (seconds / self.world.params().sim.dt).ceil() as u64
+    }
+
+    /// The impact phase: no input, the cars coast into what they hit.
+    fn impact(&mut self, step: &mut Stepper<'_>, how: Impact) -> Result<(), WorldError> {
+        let (limit, until_stopped) = match how {
+            Impact::UntilStopped => (IMPACT_S, true),
+            Impact::For(s) => (s, false),
+        };
+        let mut touched = false;
+        for _ in 0..self.ticks(limit) {
+            let stats = self.tick(step, CarInput::default(), true)?;
+            touched |= stats.contacts > 0;
+            if until_stopped && touched {
+                let mut stopped = true;
+                for t in &self.tracks {
+                    stopped &= self.world.snapshot(t.car)?.linvel.dot(t.heading) <= 0.0;
+                }
+                if stopped {
+                    break;
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Reverse away from what was hit.
+    fn back_off(&mut self, step: &mut Stepper<'_>) -> Result<(), WorldError> {
+        let reverse = CarInput {
+            throttle: -0.6,
+            ..CarInput::default()
+        };
+        for _ in 0..self.ticks(BACK_OFF_S) {
+            self.tick(step, reverse, false)?;
+        }
+        Ok(())
+    }
+
+    /// Brake and let the structure settle (until every car sleeps).
+    fn settle(&mut self, step: &mut Stepper<'_>) -> Result<(), WorldError> {
+        let hold = CarInput {
+            brake: 1.0,
+            ..CarInput::default()
+        };
+        for _ in 0..self.ticks(SETTLE_S) {
+            self.tick(step, hold, false)?;
+            let mut asleep = true;
+            for t in &self.tracks {
+                asleep &= self.world.is_asleep(t.car)?;
+            }
+            if asleep {
+                break;
+            }
+        }
+        Ok(())
+    }
+
+    /// The report of watched car `k`.
+    fn report(&self, k: usize, cfg: &CrashConfig) -> Result<CrashReport, WorldError> {
+        let t = &self.tracks[k];
+        let world = &self.world;
+        let car = t.car;
+        let model = world.model(car)?;
+        let damage = world.damage(car)?;
+        let rest = &model.control.rest;
+        let disp: Vec<Vec3> = damage.points().iter().map(|q| q.to_metres()).collect();
+        let extent = |pts: &mut dyn Iterator<Item = f32>| {
+            let (lo, hi) = pts.fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), x| {
+                (lo.min(x), hi.max(x))
+            });
+            hi - lo
+        };
+        let rest_len = extent(&mut rest.iter().map(|p| p.x));
+        let now_len = extent(&mut rest.iter().zip(&disp).map(|(p, d)| p.x + d.x));
+        let order = sorted_by(rest, |p| p.x);
+        let quarter = (rest.len() / 4).max(1);
+        let mean =
+            |idx: &[usize]| idx.iter().map(|&i| disp[i].length()).sum::<f32>() / idx.len() as f32;
+        let d = world.deformable(car)?;
+        let clamped_points = (0..d.len())
+            .filter(|&i| d.positions()[i].distance(d.rest()[i]) >= d.max_deviation(i) - CLAMP_TOL_M)
+            .count() as u32;
+        let ratio = |a: f32, b: f32| if b > 0.0 { a / b } else { 0.0 };
+        Ok(CrashReport {
+            speed_kmh: cfg.speed_kmh,
+            control_points: cfg.control_points,
+            ticks: world.tick(),
+            residual_crush_m: rest_len - now_len,
+            front_displacement_m: mean(&order[order.len() - quarter..]),
+            rear_displacement_m: mean(&order[..quarter]),
+            max_deviation_ok: t.deviation_ok,
+            finite: t.finite,
+            peak_decel_g: t.peak_decel_g,
+            state_digest: damage.digest(),
+            max_roll_pitch_deg: t.max_tilt_deg,
+            clamped_points,
+            max_energy_ratio: ratio(t.max_energy_j, t.start_kinetic_j),
+            rebound_speed_ratio: t
+                .impact_speed
+                .map_or(0.0, |v| ratio(t.max_speed_after, v)),
+            damage: damage.points().to_vec(),
+            rest_points: rest.clone(),
+        })
+    }
+}
+
+/// Indices of `points` sorted by `key` (ties by index).
+fn sorted_by(points: &[Vec3], key: impl Fn(&Vec3) -> f32) -> Vec<usize> {
+    let mut order: Vec<usize> = (0..points.len()).collect();
+    order.sort_by(|&a, &b| key(&points[a]).total_cmp(&key(&points[b])).then(a.cmp(&b)));
+    order
+}
+
+/// Two identical cars head-on, each at the impact speed, against the same
+/// car into the rigid wall at that speed.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct CarCarReport {
+    /// The car into the rigid wall at `speed_kmh`.
+    pub wall: CrashReport,
+    /// The two cars of the head-on crash (each at `speed_kmh`).
+    pub cars: [CrashReport; 2],
+    /// Mean residual crush of the two cars over the wall crash's: about 1
+    /// for two equal cars (the plane of symmetry is a rigid wall).
+    pub car_car_to_wall_crush_ratio: f32,
+}
+
+/// Runs two identical cars of `mesh` head-on (each at `cfg.speed_kmh`, noses
+/// `2 gap_m` apart) and the wall crash of `cfg` (`cfg.barrier` is ignored:
+/// the comparison is with the full-width wall).
+pub fn run_car_car(mesh: &RenderMesh, cfg: &CrashConfig) -> Result<CarCarReport, WorldError> {
+    let step = &mut |world: &mut World, inputs: &[(CarId, CarInput)]| world.step(inputs);
+    let wall_cfg = CrashConfig {
+        barrier: Barrier::Wall,
+        ..cfg.clone()
     };
-    let rest_len = extent(&mut rest.iter().map(|p| p.x));
-    let now_len = extent(&mut rest.iter().zip(&disp).map(|(p, d)| p.x + d.x));
-    let mut order: Vec<usize> = (0..rest.len()).collect();
-    order.sort_by(|&a, &b| rest[a].x.total_cmp(&rest[b].x).then(a.cmp(&b)));
-    let quarter = (rest.len() / 4).max(1);
-    let mean =
-        |idx: &[usize]| idx.iter().map(|&i| disp[i].length()).sum::<f32>() / idx.len() as f32;
-    Ok(CrashReport {
-        speed_kmh: cfg.speed_kmh,
-        control_points: cfg.control_points,
-        ticks: world.tick(),
-        residual_crush_m: rest_len - now_len,
-        front_displacement_m: mean(&order[order.len() - quarter..]),
-        rear_displacement_m: mean(&order[..quarter]),
-        max_deviation_ok,
-        finite,
-        peak_decel_g,
-        state_digest: damage.digest(),
-        damage: damage.points().to_vec(),
-        rest_points: rest.clone(),
+    let wall = run_crash(mesh, &wall_cfg)?;
+    let model = crash_model(mesh, cfg)?;
+    let mut world = empty_world(cfg)?;
+    let nose = model.bounds.1.x;
+    let speed = cfg.speed_kmh / 3.6;
+    let a = world.spawn_car(
+        model.clone(),
+        Spawn {
+            position: Vec3::ZERO,
+            yaw: 0.0,
+            speed_m_s: speed,
+        },
+    )?;
+    let b = world.spawn_car(
+        model,
+        Spawn {
+            position: Vec3::new(2.0 * (nose + cfg.gap_m), 0.0, 0.0),
+            yaw: std::f32::consts::PI,
+            speed_m_s: speed,
+        },
+    )?;
+    let mut scene = Scene::new(world, &[a, b])?;
+    scene.impact(step, Impact::UntilStopped)?;
+    scene.back_off(step)?;
+    scene.settle(step)?;
+    let cars = [scene.report(0, cfg)?, scene.report(1, cfg)?];
+    let mean = 0.5 * (cars[0].residual_crush_m + cars[1].residual_crush_m);
+    Ok(CarCarReport {
+        car_car_to_wall_crush_ratio: if wall.residual_crush_m > 0.0 {
+            mean / wall.residual_crush_m
+        } else {
+            f32::NAN
+        },
+        wall,
+        cars,
+    })
+}
+
+/// A car sliding along a wall.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SlideReport {
+    /// The run (its `residual_crush_m` is the front's).
+    pub run: CrashReport,
+    /// Angle between the car's path and the wall, degrees.
+    pub angle_deg: f32,
+    /// Permanent shortening of the car along its length, m (the front's
+    /// crush; a glancing slide should leave it within 2 cm).
+    pub slide_front_crush_m: f32,
+    /// Largest permanent inward displacement of a control point on the side
+    /// that slid along the wall, m (the side dent).
+    pub slide_side_dent_m: f32,
+}
+
+/// Runs a car at `cfg.speed_kmh` into a long wall on its left, its path at
+/// `angle_deg` to the wall, the nearest corner `cfg.gap_m` from it; the car
+/// coasts along the wall for two seconds, then brakes and settles.
+pub fn run_wall_slide(
+    mesh: &RenderMesh,
+    cfg: &CrashConfig,
+    angle_deg: f32,
+) -> Result<SlideReport, WorldError> {
+    let step = &mut |world: &mut World, inputs: &[(CarId, CarInput)]| world.step(inputs);
+    let model = crash_model(mesh, cfg)?;
+    let yaw = angle_deg.to_radians();
+    let rot = glam::Quat::from_rotation_y(yaw);
+    // Positive yaw turns the heading towards -Z (the car's left): the wall
+    // runs along X on the -Z side.
+    let (lo, hi) = model.bounds;
+    let corners = [
+        Vec3::new(lo.x, 0.0, lo.z),
+        Vec3::new(hi.x, 0.0, lo.z),
+        Vec3::new(lo.x, 0.0, hi.z),
+        Vec3::new(hi.x, 0.0, hi.z),
+    ];
+    let near_z = corners
+        .iter()
+        .map(|c| (rot * *c).z)
+        .fold(f32::INFINITY, f32::min);
+    let travel = cfg.speed_kmh / 3.6 * 3.0;
+    let mut world = empty_world(cfg)?;
+    world.add_obstacle(Obstacle::Wall {
+        centre: Vec3::new(0.5 * travel, 0.0, near_z - cfg.gap_m - 0.5),
+        half_extents: Vec3::new(0.5 * travel + 2.0 * hi.x, 1.5, 0.5),
+        yaw: 0.0,
+    })?;
+    let car = world.spawn_car(
+        model,
+        Spawn {
+            position: Vec3::ZERO,
+            yaw,
+            speed_m_s: cfg.speed_kmh / 3.6,
+        },
+    )?;
+    let mut scene = Scene::new(world, &[car])?;
+    scene.impact(step, Impact::For(2.0))?;
+    scene.settle(step)?;
+    let run = scene.report(0, cfg)?;
+    // The left side: points in the left quarter of the width; inward is +Z.
+    let order = sorted_by(&run.rest_points, |p| p.z);
+    let quarter = (order.len() / 4).max(1);
+    let side_dent = order[..quarter]
+        .iter()
+        .map(|&i| run.damage[i].to_metres().z)
+        .fold(0.0f32, f32::max);
+    Ok(SlideReport {
+        angle_deg,
+        slide_front_crush_m: run.residual_crush_m,
+        slide_side_dent_m: side_dent,
+        run,
+    })
+}
+
+/// A rollover off a ramp.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RolloverReport {
+    /// The run.
+    pub run: CrashReport,
+    /// Mean permanent downward displacement of the top quarter of the
+    /// control points (the roof), m.
+    pub rollover_roof_crush_m: f32,
+    /// Whether everything stayed finite and within the deviation bound.
+    pub rollover_finite: bool,
+    /// Whether the car turned past 90° (it rolled).
+    pub rolled: bool,
+}
+
+/// Height of the rollover ramp's top, m.
+pub const RAMP_HEIGHT_M: f32 = 1.2;
+/// Length of the rollover ramp, m.
+pub const RAMP_LENGTH_M: f32 = 9.0;
+/// Steps of the ramp (a staircase of boxes; each rises 3 cm).
+const RAMP_STEPS: u32 = 40;
+/// Thickness of the rigid apron the car lands on, m (the ground itself is
+/// not a deformation contact: the apron is the surface that dents the roof).
+pub const APRON_M: f32 = 0.004;
+
+/// Runs a car at `cfg.speed_kmh` with its left wheels up a ramp (a
+/// staircase of rigid boxes, [`RAMP_HEIGHT_M`] over [`RAMP_LENGTH_M`]) that
+/// ends abruptly, so that the car is launched rolling; it lands on a thin
+/// rigid apron, then brakes and settles.
+pub fn run_rollover(mesh: &RenderMesh, cfg: &CrashConfig) -> Result<RolloverReport, WorldError> {
+    let step = &mut |world: &mut World, inputs: &[(CarId, CarInput)]| world.step(inputs);
+    let model = crash_model(mesh, cfg)?;
+    let (lo, hi) = model.bounds;
+    let hubs = model.wheel_hubs();
+    // Left wheels are at -Z; the ramp is as wide as a wheel track (0.6 m).
+    let left_z = hubs[1].z;
+    let start = hi.x + cfg.gap_m;
+    let run_len = RAMP_LENGTH_M / RAMP_STEPS as f32;
+    let mut world = empty_world(cfg)?;
+    for i in 0..RAMP_STEPS {
+        let h = RAMP_HEIGHT_M * (i + 1) as f32 / RAMP_STEPS as f32;
+        world.add_obstacle(Obstacle::Box {
+            centre: Vec3::new(start + (i as f32 + 0.5) * run_len, 0.0, left_z),
+            half_extents: Vec3::new(0.5 * run_len, 0.5 * h, 0.3),
+            yaw: 0.0,
+        })?;
+    }
+    let apron_len = cfg.speed_kmh / 3.6 * 3.0 + 10.0;
+    let apron_x = start + RAMP_LENGTH_M + 0.5 * apron_len;
+    world.add_obstacle(Obstacle::Box {
+        centre: Vec3::new(apron_x, 0.0, 0.0),
+        half_extents: Vec3::new(0.5 * apron_len, 0.5 * APRON_M, 8.0 + (hi.z - lo.z)),
+        yaw: 0.0,
+    })?;
+    let car = world.spawn_car(
+        model,
+        Spawn {
+            position: Vec3::ZERO,
+            yaw: 0.0,
+            speed_m_s: cfg.speed_kmh / 3.6,
+        },
+    )?;
+    let mut scene = Scene::new(world, &[car])?;
+    scene.impact(step, Impact::For(4.0))?;
+    scene.settle(step)?;
+    let run = scene.report(0, cfg)?;
+    let order = sorted_by(&run.rest_points, |p| p.y);
+    let quarter = (order.len() / 4).max(1);
+    let roof = &order[order.len() - quarter..];
+    let roof_crush = roof
+        .iter()
+        .map(|&i| -run.damage[i].to_metres().y)
+        .sum::<f32>()
+        / roof.len() as f32;
+    Ok(RolloverReport {
+        rollover_roof_crush_m: roof_crush,
+        rollover_finite: run.finite && run.max_deviation_ok,
+        rolled: run.max_roll_pitch_deg > 90.0,
+        run,
     })
 }

@@ -1,30 +1,243 @@
-//! Crash behaviour of the default car against rigid barriers (paper
-//! section 5: elastic range, plastic dents, deviation bound).
+//! Crash behaviour against the physical targets of issue 7, on the embedded
+//! default car and every Trigger Rally car (one material table for all):
+//! a change that moves the physics fails here, not only in a digest.
+//!
+//! Targets (rigid full-width wall, head-on, N = 60, default solver):
+//! - 5 km/h leaves no permanent displacement above 1 mm;
+//! - residual crush rises monotonically over 10..100 km/h;
+//! - Campbell's line V = b0 + b1·C over 10..100 km/h has R² >= 0.95 and
+//!   b0 in 5..12 km/h;
+//! - crush at 56 km/h and 100 km/h within the bands of [`TARGETS`];
+//! - no NaN, no point at the deviation clamp below 100 km/h, roll and pitch
+//!   below 45°, no energy created and no rebound faster than the impact.
+//!
+//! The cars come from the cache that `scripts/fetch-cars.sh` fills.
 
 #![allow(clippy::unwrap_used)] // tests unwrap what they set up
 
-use crumple_shared::mesh::default_car;
-use crumple_shared::scenario::{run_crash, CrashConfig, CrashReport};
+mod cars_support;
 
-fn crash(speed_kmh: f32) -> CrashReport {
-    let cfg = CrashConfig {
-        speed_kmh,
-        ..CrashConfig::default()
+use cars_support::TestCar;
+use crumple_shared::mesh::default_car;
+use crumple_shared::scenario::{
+    run_car_car, run_crash, run_rollover, run_wall_slide, CrashConfig, CrashReport,
+};
+
+/// One row of the checked-in target table: residual crush bands (m) at the
+/// table's speeds. Every car has the same physical targets (one material
+/// table, constants per unit of what scales); a row per car keeps a car's
+/// own band possible without touching the others.
+struct Target {
+    car: &'static str,
+    /// Largest permanent displacement of any control point at 5 km/h, m.
+    max_disp_5_m: f32,
+    /// Residual crush band at 56 km/h, m.
+    crush_56_m: (f32, f32),
+    /// Residual crush band at 100 km/h, m: Campbell's line through the
+    /// 56 km/h band with b0 in 5..12 km/h gives 1.86..2.0 times the crush at
+    /// 56 km/h (0.65..1.5 m), capped by the 1.2 m deviation bound.
+    crush_100_m: (f32, f32),
+}
+
+const fn target(car: &'static str) -> Target {
+    Target {
+        car,
+        max_disp_5_m: 0.001,
+        crush_56_m: (0.35, 0.75),
+        crush_100_m: (0.65, 1.2),
+    }
+}
+
+/// The checked-in table.
+const TARGETS: [Target; 10] = [
+    target("default"),
+    target("cordo_kitcar"),
+    target("cordo_super500"),
+    target("cordo_wrc"),
+    target("evo_kitcar"),
+    target("evo_super500"),
+    target("evo_wrc"),
+    target("fox_kitcar"),
+    target("fox_super500"),
+    target("fox_wrc"),
+];
+
+/// Campbell's b0 band, km/h, and the least R².
+const B0_KMH: (f64, f64) = (5.0, 12.0);
+const MIN_R2: f64 = 0.95;
+/// Largest tilt of the body after a head-on impact, degrees.
+const MAX_TILT_DEG: f32 = 45.0;
+/// Energy may not grow over the start's kinetic energy by more than this
+/// fraction (integration error)...
+const ENERGY_TOL: f32 = 0.02;
+/// ...plus the energy of a drop of this height (the body settling on its
+/// suspension from the spawn height; the springs' energy is not counted), m.
+const SETTLE_DROP_M: f32 = 0.01;
+
+/// The largest allowed `max_energy_ratio` at an impact speed.
+fn energy_limit(speed_kmh: f32) -> f32 {
+    let v = speed_kmh / 3.6;
+    1.0 + ENERGY_TOL + 9.81 * SETTLE_DROP_M / (0.5 * v * v)
+}
+
+/// The speeds run per car (few, but on every car).
+const SPEEDS: [f32; 6] = [5.0, 10.0, 30.0, 56.0, 80.0, 100.0];
+
+fn crash(car: &TestCar, speed_kmh: f32) -> CrashReport {
+    run_crash(
+        &car.mesh,
+        &CrashConfig {
+            speed_kmh,
+            mass_kg: car.mass_kg,
+            ..CrashConfig::default()
+        },
+    )
+    .unwrap_or_else(|e| panic!("{} at {speed_kmh} km/h: {e}", car.name))
+}
+
+fn max_disp(r: &CrashReport) -> f32 {
+    r.damage
+        .iter()
+        .map(|q| q.to_metres().length())
+        .fold(0.0, f32::max)
+}
+
+/// Least-squares `V = b0 + b1 C` with R².
+fn campbell(points: &[(f64, f64)]) -> Option<(f64, f64, f64)> {
+    let n = points.len() as f64;
+    if points.len() < 2 {
+        return None;
+    }
+    let mx = points.iter().map(|p| p.0).sum::<f64>() / n;
+    let my = points.iter().map(|p| p.1).sum::<f64>() / n;
+    let sxx: f64 = points.iter().map(|p| (p.0 - mx).powi(2)).sum();
+    let sxy: f64 = points.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum();
+    let syy: f64 = points.iter().map(|p| (p.1 - my).powi(2)).sum();
+    if sxx <= 0.0 || syy <= 0.0 {
+        return None;
+    }
+    let b1 = sxy / sxx;
+    Some((my - b1 * mx, b1, sxy * sxy / (sxx * syy)))
+}
+
+/// Runs the table's speeds on one car and returns every target it misses.
+fn misses(name: &str) -> Vec<String> {
+    let t = TARGETS.iter().find(|t| t.car == name).unwrap();
+    let car = if name == "default" {
+        cars_support::default()
+    } else {
+        cars_support::trigger(name)
     };
-    run_crash(&default_car(), &cfg).unwrap()
+    let runs: Vec<(f32, CrashReport)> = SPEEDS.iter().map(|&v| (v, crash(&car, v))).collect();
+    let at = |v: f32| &runs.iter().find(|(s, _)| *s == v).unwrap().1;
+    let mut out = Vec::new();
+    let mut check = |ok: bool, what: String| {
+        if !ok {
+            out.push(what);
+        }
+    };
+    let d5 = max_disp(at(5.0));
+    check(
+        d5 <= t.max_disp_5_m,
+        format!("5 km/h permanent displacement {d5:.4} m > {}", t.max_disp_5_m),
+    );
+    let c56 = at(56.0).residual_crush_m;
+    check(
+        (t.crush_56_m.0..=t.crush_56_m.1).contains(&c56),
+        format!("crush at 56 km/h {c56:.3} m not in {:?}", t.crush_56_m),
+    );
+    let c100 = at(100.0).residual_crush_m;
+    check(
+        (t.crush_100_m.0..=t.crush_100_m.1).contains(&c100),
+        format!("crush at 100 km/h {c100:.3} m not in {:?}", t.crush_100_m),
+    );
+    let curve: Vec<(f32, f32)> = runs
+        .iter()
+        .filter(|(v, _)| *v >= 10.0)
+        .map(|(v, r)| (*v, r.residual_crush_m))
+        .collect();
+    check(
+        curve.windows(2).all(|w| w[1].1 > w[0].1),
+        format!("crush not monotonic over 10..100 km/h: {curve:?}"),
+    );
+    let pts: Vec<(f64, f64)> = curve
+        .iter()
+        .map(|&(v, c)| (f64::from(c), f64::from(v)))
+        .collect();
+    match campbell(&pts) {
+        Some((b0, b1, r2)) => {
+            check(
+                r2 >= MIN_R2 && (B0_KMH.0..=B0_KMH.1).contains(&b0),
+                format!("Campbell b0 {b0:.1} km/h, b1 {b1:.1} km/h/m, R² {r2:.3}"),
+            );
+        }
+        None => check(false, "no Campbell fit".into()),
+    }
+    for (v, r) in &runs {
+        check(
+            r.finite && r.max_deviation_ok,
+            format!("{v} km/h: not finite or beyond the deviation bound"),
+        );
+        check(
+            *v >= 100.0 || r.clamped_points == 0,
+            format!("{v} km/h: {} points at the deviation clamp", r.clamped_points),
+        );
+        check(
+            r.max_roll_pitch_deg < MAX_TILT_DEG,
+            format!("{v} km/h: roll/pitch {:.1}°", r.max_roll_pitch_deg),
+        );
+        check(
+            r.max_energy_ratio <= energy_limit(*v),
+            format!("{v} km/h: energy rose to {:.3} × the start's", r.max_energy_ratio),
+        );
+        check(
+            r.rebound_speed_ratio <= 1.0,
+            format!("{v} km/h: speed after impact {:.3} × the impact speed", r.rebound_speed_ratio),
+        );
+    }
+    out
+}
+
+fn assert_targets(name: &str) {
+    let m = misses(name);
+    assert!(m.is_empty(), "{name} misses {} targets:\n  {}", m.len(), m.join("\n  "));
+}
+
+macro_rules! car_targets {
+    ($($test:ident => $car:literal),* $(,)?) => {
+        $(
+            #[test]
+            fn $test() {
+                assert_targets($car);
+            }
+        )*
+    };
+}
+
+car_targets! {
+    default_car_meets_the_crash_targets => "default",
+    cordo_kitcar_meets_the_crash_targets => "cordo_kitcar",
+    cordo_super500_meets_the_crash_targets => "cordo_super500",
+    cordo_wrc_meets_the_crash_targets => "cordo_wrc",
+    evo_kitcar_meets_the_crash_targets => "evo_kitcar",
+    evo_super500_meets_the_crash_targets => "evo_super500",
+    evo_wrc_meets_the_crash_targets => "evo_wrc",
+    fox_kitcar_meets_the_crash_targets => "fox_kitcar",
+    fox_super500_meets_the_crash_targets => "fox_super500",
+    fox_wrc_meets_the_crash_targets => "fox_wrc",
 }
 
 #[test]
-fn head_on_50_kmh_dents_the_front_not_the_rear_and_the_dent_stays() {
-    let r = crash(50.0);
-    assert!(r.finite && r.max_deviation_ok, "{r:?}");
-    // The report is taken after backing off and settling: what is left is
-    // plastic.
-    assert!(
-        r.residual_crush_m > 0.15,
-        "residual crush {} m",
-        r.residual_crush_m
-    );
+fn the_table_covers_every_car() {
+    assert_eq!(TARGETS.len(), 1 + cars_support::TRIGGER_CARS.len());
+    for name in cars_support::TRIGGER_CARS {
+        assert!(TARGETS.iter().any(|t| t.car == name), "{name} has no row");
+    }
+}
+
+#[test]
+fn head_on_50_kmh_dents_the_front_not_the_rear() {
+    let r = crash(&cars_support::default(), 50.0);
     assert!(
         r.front_displacement_m >= 10.0 * r.rear_displacement_m,
         "front {} m vs rear {} m",
@@ -34,36 +247,52 @@ fn head_on_50_kmh_dents_the_front_not_the_rear_and_the_dent_stays() {
 }
 
 #[test]
-fn a_5_kmh_knock_leaves_no_permanent_displacement_above_1_mm() {
-    let r = crash(5.0);
-    let worst = r
-        .damage
-        .iter()
-        .map(|q| q.to_metres().length())
-        .fold(0.0f32, f32::max);
-    assert!(worst <= 0.001, "largest permanent displacement {worst} m");
-}
-
-#[test]
-fn residual_crush_grows_with_impact_speed() {
-    let speeds = [10.0, 20.0, 30.0, 40.0, 50.0, 60.0, 70.0, 80.0, 90.0, 100.0];
-    let crush: Vec<f32> = speeds.iter().map(|&v| crash(v).residual_crush_m).collect();
-    for (w, v) in crush.windows(2).zip(speeds.windows(2)) {
-        assert!(
-            w[1] > w[0],
-            "crush at {} km/h ({} m) not above {} km/h ({} m): {crush:?}",
-            v[1],
-            w[1],
-            v[0],
-            w[0]
-        );
-    }
-}
-
-#[test]
 fn same_crash_same_digest() {
-    let a = crash(50.0);
-    let b = crash(50.0);
+    let car = cars_support::default();
+    let a = crash(&car, 50.0);
+    let b = crash(&car, 50.0);
     assert_eq!(a.state_digest, b.state_digest);
     assert_eq!(a.damage, b.damage);
+}
+
+/// The paper's other scenes on the default car: two cars head-on at 50 km/h
+/// each crush within ±20 % of one car into the wall at 50 km/h; a slide
+/// along a wall at 60 km/h and 10° dents the side and leaves the front
+/// within 2 cm; a rollover off a ramp dents the roof and stays finite.
+#[test]
+fn paper_scenes_on_the_default_car() {
+    let mesh = default_car();
+    let cfg = |v: f32| CrashConfig {
+        speed_kmh: v,
+        ..CrashConfig::default()
+    };
+    let mut missed = Vec::new();
+    let cc = run_car_car(&mesh, &cfg(50.0)).unwrap();
+    let ratio = cc.car_car_to_wall_crush_ratio;
+    if !(0.8..=1.2).contains(&ratio) {
+        missed.push(format!(
+            "car_car_to_wall_crush_ratio {ratio:.3} (cars {:.3}/{:.3} m, wall {:.3} m)",
+            cc.cars[0].residual_crush_m, cc.cars[1].residual_crush_m, cc.wall.residual_crush_m
+        ));
+    }
+    for r in cc.cars.iter().chain([&cc.wall]) {
+        if !(r.finite && r.max_energy_ratio <= energy_limit(50.0)) {
+            missed.push(format!("car-car: finite {}, energy ratio {:.3}", r.finite, r.max_energy_ratio));
+        }
+    }
+    let s = run_wall_slide(&mesh, &cfg(60.0), 10.0).unwrap();
+    if s.slide_front_crush_m.abs() > 0.02 || s.slide_side_dent_m <= 0.0 {
+        missed.push(format!(
+            "slide_front_crush_m {:.3}, slide_side_dent_m {:.3}",
+            s.slide_front_crush_m, s.slide_side_dent_m
+        ));
+    }
+    let r = run_rollover(&mesh, &cfg(80.0)).unwrap();
+    if !(r.rollover_finite && r.rollover_roof_crush_m > 0.0) {
+        missed.push(format!(
+            "rollover_roof_crush_m {:.3}, rollover_finite {}, max tilt {:.0}°",
+            r.rollover_roof_crush_m, r.rollover_finite, r.run.max_roll_pitch_deg
+        ));
+    }
+    assert!(missed.is_empty(), "{}", missed.join("\n"));
 }
