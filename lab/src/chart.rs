@@ -105,22 +105,8 @@ pub fn xy_legend(
     let (y0, y1) = range(all().map(|p| p.1), axes.log_y);
     match (axes.log_x, axes.log_y) {
         (false, false) => draw_xy(&root, axes, series, legend, x0..x1, y0..y1),
-        (true, false) => draw_xy(
-            &root,
-            axes,
-            series,
-            legend,
-            (x0..x1).log_scale(),
-            y0..y1,
-        ),
-        (false, true) => draw_xy(
-            &root,
-            axes,
-            series,
-            legend,
-            x0..x1,
-            (y0..y1).log_scale(),
-        ),
+        (true, false) => draw_xy(&root, axes, series, legend, (x0..x1).log_scale(), y0..y1),
+        (false, true) => draw_xy(&root, axes, series, legend, x0..x1, (y0..y1).log_scale()),
         (true, true) => draw_xy(
             &root,
             axes,

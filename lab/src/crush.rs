@@ -113,8 +113,7 @@ impl Curve {
 
     /// Whether every run stayed finite.
     pub fn finite(&self) -> bool {
-        self.runs.iter().all(|(_, r)| r.finite)
-            && self.consistency.iter().all(|r| r.report.finite)
+        self.runs.iter().all(|(_, r)| r.finite) && self.consistency.iter().all(|r| r.report.finite)
     }
 
     /// Largest number of clamped points at a speed below 100 km/h.
@@ -280,7 +279,10 @@ pub fn curve(
         .find(|(v, _)| *v == 56.0)
         .map(|(_, r)| r.clone());
     let mut add = |n: u32, s: u32, consistency: &mut Vec<Run>| -> Result<(), LabError> {
-        if consistency.iter().any(|r: &Run| r.n == n && r.substeps == s) {
+        if consistency
+            .iter()
+            .any(|r: &Run| r.n == n && r.substeps == s)
+        {
             return Ok(());
         }
         let report = match (&base, n, s) {

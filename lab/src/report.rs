@@ -1,10 +1,11 @@
 //! `all` and `report`: runs every experiment into one docs folder and writes
 //! `RESULTS.md` (the figure table) from their `summary.json` files.
 //!
-//! Layout: `tradeoff/`, `stability/`, `crush/` on the embedded default car
-//! (the car the core's tests and goldens use); `scaling/` and
-//! `real-car/{tradeoff,stability,crush}/` on a real car (Trigger Rally's
-//! Cordo WRC from the cache unless `--mesh` names another).
+//! Layout: `tradeoff/`, `stability/`, `bandwidth/` on the embedded default
+//! car (the car the core's tests and goldens use); `crush/`, `scenes/` and
+//! `lod/` over every car (the embedded one and every cached Trigger Rally
+//! car); `scaling/` and `real-car/{tradeoff,stability}/` on a real car
+//! (Trigger Rally's Cordo WRC from the cache unless `--mesh` names another).
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -12,7 +13,9 @@ use std::path::{Path, PathBuf};
 use serde_json::{json, Value};
 
 use crate::output::{self, write_summary};
-use crate::{bandwidth, car, crush, scaling, stability, tradeoff, LabError, RunOptions};
+use crate::{
+    bandwidth, car, crush, lod, scaling, scenes, stability, tradeoff, LabError, RunOptions,
+};
 
 type Experiment = fn(&RunOptions) -> Result<Value, LabError>;
 
@@ -23,15 +26,19 @@ pub fn all(opts: &RunOptions) -> Result<Value, LabError> {
         Some(m) => m.clone(),
         None => car::reference_car_path()?,
     };
-    let jobs: [(&str, Option<PathBuf>, Experiment); 8] = [
+    fn lod_default(o: &RunOptions) -> Result<Value, LabError> {
+        lod::run(o, &lod::DEFAULT_BUDGETS_MM)
+    }
+    let jobs: [(&str, Option<PathBuf>, Experiment); 9] = [
         ("tradeoff", None, tradeoff::run),
         ("stability", None, stability::run),
         ("crush", None, crush::run),
+        ("scenes", None, scenes::run),
+        ("lod", None, lod_default),
         ("bandwidth", None, bandwidth::run_experiment),
         ("scaling", Some(real.clone()), scaling::run),
         ("real-car/tradeoff", Some(real.clone()), tradeoff::run),
-        ("real-car/stability", Some(real.clone()), stability::run),
-        ("real-car/crush", Some(real), crush::run),
+        ("real-car/stability", Some(real), stability::run),
     ];
     let mut all = serde_json::Map::new();
     for (dir, mesh, run) in jobs {
@@ -106,14 +113,15 @@ pub fn write(out: &Path) -> Result<Value, LabError> {
          converted from its +Z up, +Y forward frame and scaled by its `.vehicle` file.\n"
     );
     let mut figures = serde_json::Map::new();
-    let sections: [(&str, &str); 8] = [
+    let sections: [(&str, &str); 9] = [
         ("tradeoff", "Accuracy vs cost (default car)"),
         ("real-car/tradeoff", "Accuracy vs cost (real car)"),
+        ("lod", "Level of detail per error budget (every car)"),
         ("stability", "Stability (default car)"),
         ("real-car/stability", "Stability (real car)"),
         ("scaling", "Scaling (real car)"),
-        ("crush", "Crush vs speed (default car)"),
-        ("real-car/crush", "Crush vs speed (real car)"),
+        ("crush", "Crash targets (every car, one material table)"),
+        ("scenes", "The paper's other scenes (every car)"),
         ("bandwidth", "Bandwidth per client (default car)"),
     ];
     for (dir, title) in sections {
@@ -133,11 +141,31 @@ pub fn write(out: &Path) -> Result<Value, LabError> {
                 "configurations",
                 "reference.control_points",
                 "reference.substeps",
+                "reference.convergence_rms_mm",
+                "reference.converged",
+                "pole_sane",
+                "pole_reference_crush_m",
                 "default_rms_mm",
+                "default_sim_error_mm",
+                "default_skin_floor_mm",
                 "default_max_mm",
                 "default_cost_us",
                 "best_rms_mm",
-                "cheapest_within_5mm",
+                "skinned_error_falls_with_n",
+                "within_1_5x_floor_at_every_n",
+                "error_budget_mm",
+                "cheapest_within_budget",
+            ],
+            Some("lod") => &[
+                "budgets_mm",
+                "reference.control_points",
+                "reference.substeps",
+            ],
+            Some("scenes") => &[
+                "cars",
+                "cars_meeting_targets",
+                "all_meet_targets",
+                "cars_passing_per_target",
             ],
             Some("stability") => &[
                 "mesh",
@@ -161,6 +189,12 @@ pub fn write(out: &Path) -> Result<Value, LabError> {
                 "skin_incremental_900k_ms",
                 "skin_copy_900k_ms",
                 "skin_ratio_to_bandwidth_900k",
+            ],
+            Some("crush") if s["per_car"].is_array() => &[
+                "cars",
+                "cars_meeting_targets",
+                "all_meet_targets",
+                "materials",
             ],
             Some("crush") => &[
                 "mesh",
@@ -253,6 +287,141 @@ pub fn write(out: &Path) -> Result<Value, LabError> {
                     let _ = writeln!(md, "\n![{m}]({dir}/stability_{m}.svg)");
                 }
             }
+            Some("crush") if s["per_car"].is_array() => {
+                let _ = writeln!(
+                    md,
+                    "\nTargets: crush rising over 10..100 km/h; <= 1 mm permanent at 5 km/h; \
+                     Campbell R² >= 0.95, b0 5..12 km/h; 0.35..0.75 m at 56 km/h; no NaN; no \
+                     point at the clamp below 100 km/h; roll/pitch < 45°; crush at 56 km/h \
+                     within ±5 % across N = {:?} and substeps {:?}, peak deceleration ±10 %.\n\n\
+                     | car | kg | b0 km/h | b1 km/h/m | R² | crush 5 | crush 56 | crush 100 | \
+                     5 km/h max disp | clamped <100 | roll/pitch ° | LOD spread | substep spread | \
+                     decel spread | failing | meets |\n|{}",
+                    crush::LOD_NS,
+                    crush::SUBSTEPS,
+                    "---|".repeat(16)
+                );
+                for c in s["per_car"].as_array().cloned().unwrap_or_default() {
+                    let failing = c["failing"]
+                        .as_array()
+                        .map(|a| a.iter().map(show).collect::<Vec<_>>().join(", "))
+                        .unwrap_or_default();
+                    let mut cells: Vec<String> = [
+                        "car",
+                        "mass_kg",
+                        "b0_kmh",
+                        "b1_kmh_per_m",
+                        "r2",
+                        "crush_at_5_kmh_m",
+                        "crush_at_56_kmh_m",
+                        "crush_at_100_kmh_m",
+                        "max_disp_at_5_kmh_m",
+                        "clamped_points_below_100_kmh",
+                        "max_roll_pitch_deg",
+                        "lod_crush_spread",
+                        "substep_crush_spread",
+                        "decel_spread",
+                    ]
+                    .iter()
+                    .map(|k| show(&c[*k]))
+                    .collect();
+                    cells.push(failing);
+                    cells.push(show(&c["meets_targets"]));
+                    row(&mut md, &cells);
+                }
+                let _ = writeln!(
+                    md,
+                    "\nCrush at 56 km/h (m) by N {:?} (4 substeps) and by substeps {:?} (N = 60):\n\n\
+                     | car | by N | by substeps |\n|---|---|---|",
+                    crush::LOD_NS,
+                    crush::SUBSTEPS
+                );
+                for c in s["per_car"].as_array().cloned().unwrap_or_default() {
+                    row(
+                        &mut md,
+                        &[
+                            show(&c["car"]),
+                            show(&c["crush_56_by_n"]),
+                            show(&c["crush_56_by_substeps"]),
+                        ],
+                    );
+                }
+                let _ = writeln!(md, "\n![crush]({dir}/crush.svg)");
+            }
+            Some("scenes") => {
+                let _ = writeln!(
+                    md,
+                    "\nTargets: car-car/wall crush ratio 0.8..1.2 (50 + 50 km/h vs 50 km/h); \
+                     slide at 60 km/h, 10°: front within 2 cm, side dented; rollover off a \
+                     one-sided ramp at 80 km/h: roof dented, finite.\n\n\
+                     | car | kg | car-car/wall | car-car crush m | wall crush m | slide front m | \
+                     slide side dent m | roof crush m | rollover tilt ° | finite | meets |\n|{}",
+                    "---|".repeat(11)
+                );
+                for c in s["per_car"].as_array().cloned().unwrap_or_default() {
+                    row(
+                        &mut md,
+                        &[
+                            "car",
+                            "mass_kg",
+                            "car_car_to_wall_crush_ratio",
+                            "car_car_crush_m",
+                            "wall_crush_m",
+                            "slide_front_crush_m",
+                            "slide_side_dent_m",
+                            "rollover_roof_crush_m",
+                            "rollover_max_tilt_deg",
+                            "rollover_finite",
+                            "meets_targets",
+                        ]
+                        .map(|k| show(&c[k])),
+                    );
+                }
+            }
+            Some("lod") => {
+                let _ = writeln!(
+                    md,
+                    "\nCheapest (N, substeps) whose skinned RMS error (wall + pole at 50 km/h, \
+                     against the converged reference, skin alpha 4, k 8) is within the budget \
+                     (— : none of the sweep).\n"
+                );
+                let budgets = s["budgets_mm"].as_array().cloned().unwrap_or_default();
+                let _ = writeln!(
+                    md,
+                    "| car | reference converged | {} |\n|---|---|{}",
+                    budgets
+                        .iter()
+                        .map(|b| format!("{} mm", show(b)))
+                        .collect::<Vec<_>>()
+                        .join(" | "),
+                    "---|".repeat(budgets.len())
+                );
+                for c in s["per_car"].as_array().cloned().unwrap_or_default() {
+                    let mut cells = vec![
+                        show(&c["car"]),
+                        format!(
+                            "{} ({} mm)",
+                            show(&c["reference_converged"]),
+                            show(&c["reference_convergence_rms_mm"])
+                        ),
+                    ];
+                    for b in c["budgets"].as_array().cloned().unwrap_or_default() {
+                        let p = &b["cheapest"];
+                        cells.push(if p.is_null() {
+                            "—".into()
+                        } else {
+                            format!(
+                                "N {}, {} substeps ({} mm, {} µs)",
+                                show(&p["control_points"]),
+                                show(&p["substeps"]),
+                                show(&p["rms_mm"]),
+                                show(&p["cost_us"])
+                            )
+                        });
+                    }
+                    row(&mut md, &cells);
+                }
+            }
             Some("crush") => {
                 let _ = writeln!(
                     md,
@@ -277,7 +446,16 @@ pub fn write(out: &Path) -> Result<Value, LabError> {
                 let _ = writeln!(md, "\n![crush]({dir}/crush.svg)");
             }
             Some("tradeoff") => {
-                let _ = writeln!(md, "\nRMS error against N (XPBD, 4 substeps, alpha 4, k 8):\n\n| N | RMS mm | cost µs |\n|---|---|---|");
+                let _ = writeln!(
+                    md,
+                    "\nErrors against N (XPBD, 4 substeps, alpha 4, k 8). Skinned: the run \
+                     skinned from its damage vs the reference skinned with the same settings. \
+                     Simulation: the control-point displacement field vs the reference's \
+                     (interpolated at the run's points). Skinning floor: the reference's own \
+                     field skinned at the run's N points.\n\n\
+                     | N | skinned RMS mm | simulation mm | skinning floor mm | skinned / floor | cost µs |\n\
+                     |---|---|---|---|---|---|"
+                );
                 for p in s["rms_by_control_points"]
                     .as_array()
                     .cloned()
@@ -285,7 +463,15 @@ pub fn write(out: &Path) -> Result<Value, LabError> {
                 {
                     row(
                         &mut md,
-                        &["control_points", "rms_mm", "cost_us"].map(|k| show(&p[k])),
+                        &[
+                            "control_points",
+                            "rms_mm",
+                            "sim_error_mm",
+                            "skin_floor_mm",
+                            "over_floor",
+                            "cost_us",
+                        ]
+                        .map(|k| show(&p[k])),
                     );
                 }
                 let _ = writeln!(md, "\n![tradeoff]({dir}/tradeoff.svg)");

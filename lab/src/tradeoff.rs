@@ -375,7 +375,11 @@ impl<'a> Evaluator<'a> {
             .ok_or_else(|| LabError::Empty("reference skin".into()))
     }
 
-    fn weights(&mut self, rest: &[Vec3], skin_cfg: SkinCfg) -> Result<(SkinWeights, f64), LabError> {
+    fn weights(
+        &mut self,
+        rest: &[Vec3],
+        skin_cfg: SkinCfg,
+    ) -> Result<(SkinWeights, f64), LabError> {
         let key = (rest.len() as u32, skin_cfg.alpha.to_bits(), skin_cfg.k);
         if let Some(w) = self.weights.get(&key) {
             return Ok(w.clone());

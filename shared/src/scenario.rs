@@ -413,9 +413,7 @@ impl Scene {
             max_roll_pitch_deg: t.max_tilt_deg,
             clamped_points,
             max_energy_ratio: ratio(t.max_energy_j, t.start_kinetic_j),
-            rebound_speed_ratio: t
-                .impact_speed
-                .map_or(0.0, |v| ratio(t.max_speed_after, v)),
+            rebound_speed_ratio: t.impact_speed.map_or(0.0, |v| ratio(t.max_speed_after, v)),
             damage: damage.points().to_vec(),
             rest_points: rest.clone(),
         })
@@ -577,43 +575,72 @@ pub struct RolloverReport {
     pub rolled: bool,
 }
 
-/// Height of the rollover ramp's top, m.
-pub const RAMP_HEIGHT_M: f32 = 1.2;
-/// Length of the rollover ramp, m.
-pub const RAMP_LENGTH_M: f32 = 9.0;
-/// Steps of the ramp (a staircase of boxes; each rises 3 cm).
-const RAMP_STEPS: u32 = 40;
-/// Thickness of the rigid apron the car lands on, m (the ground itself is
-/// not a deformation contact: the apron is the surface that dents the roof).
-pub const APRON_M: f32 = 0.004;
+/// The ramp of the rollover scene: a staircase of rigid boxes under the
+/// car's left wheels, rising from the apron to `height_m` over `length_m`
+/// and ending abruptly, standing on a rigid apron that covers the floor.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Ramp {
+    /// Height of the top above the apron, m.
+    pub height_m: f32,
+    /// Length, m.
+    pub length_m: f32,
+    /// Steps (each rises `height_m / steps`).
+    pub steps: u32,
+    /// Thickness of the apron, m. The ground itself is not a deformation
+    /// contact (the rigid hull rests on it); the apron is an obstacle, so a
+    /// car landing on it is dented by the model. It is thinner than the
+    /// ride height, so the car starts clear of it.
+    pub apron_m: f32,
+}
 
-/// Runs a car at `cfg.speed_kmh` with its left wheels up a ramp (a
-/// staircase of rigid boxes, [`RAMP_HEIGHT_M`] over [`RAMP_LENGTH_M`]) that
-/// ends abruptly, so that the car is launched rolling; it lands on a thin
-/// rigid apron, then brakes and settles.
+impl Default for Ramp {
+    fn default() -> Self {
+        Self {
+            height_m: 1.0,
+            length_m: 10.0,
+            steps: 30,
+            apron_m: 0.08,
+        }
+    }
+}
+
+/// Runs a car at `cfg.speed_kmh` with its left wheels up the default
+/// [`Ramp`], so that it is launched rolling; it lands on the apron, then
+/// brakes and settles.
 pub fn run_rollover(mesh: &RenderMesh, cfg: &CrashConfig) -> Result<RolloverReport, WorldError> {
+    run_rollover_on(mesh, cfg, &Ramp::default())
+}
+
+/// [`run_rollover`] on a given ramp.
+pub fn run_rollover_on(
+    mesh: &RenderMesh,
+    cfg: &CrashConfig,
+    ramp: &Ramp,
+) -> Result<RolloverReport, WorldError> {
     let step = &mut |world: &mut World, inputs: &[(CarId, CarInput)]| world.step(inputs);
     let model = crash_model(mesh, cfg)?;
     let (lo, hi) = model.bounds;
-    let hubs = model.wheel_hubs();
-    // Left wheels are at -Z; the ramp is as wide as a wheel track (0.6 m).
-    let left_z = hubs[1].z;
-    let start = hi.x + cfg.gap_m;
-    let run_len = RAMP_LENGTH_M / RAMP_STEPS as f32;
+    // The ramp spans the left half of the car and a metre beyond (left is
+    // -Z), so the left wheels stay on it if the car drifts.
+    let half_w = 0.5 * (hi.z - lo.z);
+    let ramp_z = -0.5 * (half_w + 1.0);
+    let ramp_half_z = 0.5 * (half_w + 1.0);
+    // The ramp starts after the car has settled on its suspension (0.7 s).
+    let start = hi.x + cfg.gap_m + cfg.speed_kmh / 3.6 * 0.7;
+    let run_len = ramp.length_m / ramp.steps.max(1) as f32;
     let mut world = empty_world(cfg)?;
-    for i in 0..RAMP_STEPS {
-        let h = RAMP_HEIGHT_M * (i + 1) as f32 / RAMP_STEPS as f32;
+    for i in 0..ramp.steps.max(1) {
+        let h = ramp.apron_m + ramp.height_m * (i + 1) as f32 / ramp.steps.max(1) as f32;
         world.add_obstacle(Obstacle::Box {
-            centre: Vec3::new(start + (i as f32 + 0.5) * run_len, 0.0, left_z),
-            half_extents: Vec3::new(0.5 * run_len, 0.5 * h, 0.3),
+            centre: Vec3::new(start + (i as f32 + 0.5) * run_len, 0.0, ramp_z),
+            half_extents: Vec3::new(0.5 * run_len, 0.5 * h, ramp_half_z),
             yaw: 0.0,
         })?;
     }
-    let apron_len = cfg.speed_kmh / 3.6 * 3.0 + 10.0;
-    let apron_x = start + RAMP_LENGTH_M + 0.5 * apron_len;
+    let far = cfg.speed_kmh / 3.6 * 4.0 + 20.0;
     world.add_obstacle(Obstacle::Box {
-        centre: Vec3::new(apron_x, 0.0, 0.0),
-        half_extents: Vec3::new(0.5 * apron_len, 0.5 * APRON_M, 8.0 + (hi.z - lo.z)),
+        centre: Vec3::new(0.5 * far, 0.0, 0.0),
+        half_extents: Vec3::new(0.5 * far + 2.0 * (hi.x - lo.x), 0.5 * ramp.apron_m, far),
         yaw: 0.0,
     })?;
     let car = world.spawn_car(

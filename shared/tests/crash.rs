@@ -139,7 +139,10 @@ fn misses(name: &str) -> Vec<String> {
     let d5 = max_disp(at(5.0));
     check(
         d5 <= t.max_disp_5_m,
-        format!("5 km/h permanent displacement {d5:.4} m > {}", t.max_disp_5_m),
+        format!(
+            "5 km/h permanent displacement {d5:.4} m > {}",
+            t.max_disp_5_m
+        ),
     );
     let c56 = at(56.0).residual_crush_m;
     check(
@@ -180,7 +183,10 @@ fn misses(name: &str) -> Vec<String> {
         );
         check(
             *v >= 100.0 || r.clamped_points == 0,
-            format!("{v} km/h: {} points at the deviation clamp", r.clamped_points),
+            format!(
+                "{v} km/h: {} points at the deviation clamp",
+                r.clamped_points
+            ),
         );
         check(
             r.max_roll_pitch_deg < MAX_TILT_DEG,
@@ -188,11 +194,17 @@ fn misses(name: &str) -> Vec<String> {
         );
         check(
             r.max_energy_ratio <= energy_limit(*v),
-            format!("{v} km/h: energy rose to {:.3} × the start's", r.max_energy_ratio),
+            format!(
+                "{v} km/h: energy rose to {:.3} × the start's",
+                r.max_energy_ratio
+            ),
         );
         check(
             r.rebound_speed_ratio <= 1.0,
-            format!("{v} km/h: speed after impact {:.3} × the impact speed", r.rebound_speed_ratio),
+            format!(
+                "{v} km/h: speed after impact {:.3} × the impact speed",
+                r.rebound_speed_ratio
+            ),
         );
     }
     out
@@ -200,7 +212,12 @@ fn misses(name: &str) -> Vec<String> {
 
 fn assert_targets(name: &str) {
     let m = misses(name);
-    assert!(m.is_empty(), "{name} misses {} targets:\n  {}", m.len(), m.join("\n  "));
+    assert!(
+        m.is_empty(),
+        "{name} misses {} targets:\n  {}",
+        m.len(),
+        m.join("\n  ")
+    );
 }
 
 macro_rules! car_targets {
@@ -277,7 +294,10 @@ fn paper_scenes_on_the_default_car() {
     }
     for r in cc.cars.iter().chain([&cc.wall]) {
         if !(r.finite && r.max_energy_ratio <= energy_limit(50.0)) {
-            missed.push(format!("car-car: finite {}, energy ratio {:.3}", r.finite, r.max_energy_ratio));
+            missed.push(format!(
+                "car-car: finite {}, energy ratio {:.3}",
+                r.finite, r.max_energy_ratio
+            ));
         }
     }
     let s = run_wall_slide(&mesh, &cfg(60.0), 10.0).unwrap();

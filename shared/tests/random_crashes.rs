@@ -145,7 +145,10 @@ fn a_thousand_random_crashes_conserve_energy_and_stay_bounded() {
             .map(|&id| world.snapshot(id).unwrap().position.y)
             .collect();
         let total = |world: &World| -> f32 {
-            ids.iter().zip(&y0).map(|(&id, &y)| energy(world, id, y)).sum()
+            ids.iter()
+                .zip(&y0)
+                .map(|(&id, &y)| energy(world, id, y))
+                .sum()
         };
         let e0 = total(&world);
         let mass: f32 = ids.iter().map(|&id| world.model(id).unwrap().mass_kg).sum();
@@ -178,8 +181,12 @@ fn a_thousand_random_crashes_conserve_energy_and_stay_bounded() {
             let after = world.snapshot(car).unwrap().linvel.length();
             engine_j += drive * before.max(after) * dt;
             contacts += u64::from(stats.contacts);
-            closing_kmh = closing_kmh
-                .max(ids.iter().map(|&id| horizontal_speed(&world, id)).sum::<f32>() * 3.6);
+            closing_kmh = closing_kmh.max(
+                ids.iter()
+                    .map(|&id| horizontal_speed(&world, id))
+                    .sum::<f32>()
+                    * 3.6,
+            );
             if impact_speed.is_some() {
                 engine_dv += drive / driven_mass * dt;
             }
@@ -272,6 +279,11 @@ fn a_thousand_random_crashes_conserve_energy_and_stay_bounded() {
         failures.is_empty(),
         "{} of {SCENES} scenes fail (seeds listed):\n{}",
         failures.len(),
-        failures.iter().take(40).cloned().collect::<Vec<_>>().join("\n")
+        failures
+            .iter()
+            .take(40)
+            .cloned()
+            .collect::<Vec<_>>()
+            .join("\n")
     );
 }

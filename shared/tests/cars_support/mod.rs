@@ -61,8 +61,8 @@ pub(crate) fn default() -> TestCar {
 pub(crate) fn trigger(name: &str) -> TestCar {
     let dir = cache_dir().join("vehicles").join(name);
     let obj = dir.join(format!("{name}.obj"));
-    let vehicle = std::fs::read_to_string(dir.join(format!("{name}.vehicle")))
-        .unwrap_or_else(|e| {
+    let vehicle =
+        std::fs::read_to_string(dir.join(format!("{name}.vehicle"))).unwrap_or_else(|e| {
             panic!(
                 "{}: {e}: car cache missing: run scripts/fetch-cars.sh first",
                 dir.display()
