@@ -1,6 +1,9 @@
 //! Every experiment in `--quick` mode on a real car (Trigger Rally's Cordo
 //! WRC from the cache that `scripts/fetch-cars.sh` fills): the summary's
-//! shape and sanity, not the machine's speed.
+//! shape, and the targets of issue 7 that each experiment measures (a
+//! converged reference, error falling with N towards the skinning floor, a
+//! stable XPBD step at the server's tick, the crash targets), not the
+//! machine's speed.
 
 #![allow(clippy::unwrap_used)] // tests unwrap what they set up
 
@@ -14,8 +17,13 @@ fn real_car() -> PathBuf {
 }
 
 fn run(experiment: &str, out: &Path) -> Value {
+    run_with(experiment, out, &[])
+}
+
+fn run_with(experiment: &str, out: &Path, extra: &[&str]) -> Value {
     let output = Command::new(env!("CARGO_BIN_EXE_crumple-lab"))
         .arg(experiment)
+        .args(extra)
         .arg("--quick")
         .arg("--out")
         .arg(out)
@@ -64,26 +72,53 @@ fn tradeoff_quick_on_a_real_car() {
     let v = run("tradeoff", dir.path());
     assert!(num(&v, "default_rms_mm") > 0.0);
     assert!(num(&v, "default_cost_us") > 0.0);
-    assert!(v["cheapest_within_5mm"].is_null() || v["cheapest_within_5mm"].is_object());
+    assert!(num(&v, "default_sim_error_mm") >= 0.0);
+    assert!(num(&v, "default_skin_floor_mm") > 0.0);
     let by_n = v["rms_by_control_points"].as_array().unwrap();
     assert!(by_n.len() >= 3);
-    let first = by_n.first().unwrap()["rms_mm"].as_f64().unwrap();
-    let last = by_n.last().unwrap()["rms_mm"].as_f64().unwrap();
-    assert!(
-        last < first,
-        "error must fall from the coarsest to the finest N: {by_n:?}"
-    );
     assert!(!v["pareto_front"].as_array().unwrap().is_empty());
     exists(
         dir.path(),
         &["tradeoff.csv", "tradeoff_runs.csv", "tradeoff.svg"],
     );
+    // Issue 7's accuracy targets.
+    let reference = &v["reference"];
+    assert_eq!(
+        reference["converged"], true,
+        "reference not converged: {} mm RMS against half its substeps",
+        reference["convergence_rms_mm"]
+    );
+    assert_eq!(v["pole_sane"], true, "pole scene: {}", reference["scenes"]);
+    let rms: Vec<f64> = by_n.iter().map(|p| p["rms_mm"].as_f64().unwrap()).collect();
+    assert!(
+        rms.windows(2).all(|w| w[1] < w[0]),
+        "skinned error must fall as N grows: {by_n:?}"
+    );
+    for p in by_n {
+        let (e, floor) = (
+            p["rms_mm"].as_f64().unwrap(),
+            p["skin_floor_mm"].as_f64().unwrap(),
+        );
+        assert!(
+            e <= 1.5 * floor,
+            "N = {}: skinned error {e} mm above 1.5 × the skinning floor {floor} mm",
+            p["control_points"]
+        );
+    }
 }
 
 #[test]
 fn stability_quick_on_a_real_car() {
     let dir = tempfile::tempdir().unwrap();
     let v = run("stability", dir.path());
+    // XPBD, the default, is stable at the server's tick (1/60 s) and every
+    // smaller one of the sweep, in every case.
+    let xpbd = v["largest_stable_dt_s"]["xpbd"].as_f64();
+    assert!(
+        xpbd.is_some_and(|d| d >= 1.0 / 60.0 - 1e-6),
+        "largest stable XPBD step {xpbd:?}; failures: {}",
+        v["failures_pbd_xpbd"]
+    );
     for m in ["explicit_euler", "symplectic_euler", "pbd", "xpbd"] {
         let dt = &v["largest_stable_dt_s"][m];
         assert!(
@@ -128,37 +163,59 @@ fn scaling_quick_on_a_real_car() {
 fn crush_quick_on_a_real_car() {
     let dir = tempfile::tempdir().unwrap();
     let v = run("crush", dir.path());
-    let b1 = num(&v, "b1_kmh_per_m");
+    assert_eq!(v["cars"], 1);
+    let car = &v["per_car"][0];
+    assert_eq!(car["car"], "cordo_wrc");
+    assert!(num(car, "mass_kg") > 500.0);
+    let b1 = num(car, "b1_kmh_per_m");
     assert!(b1 > 0.0, "speed rises with crush: {b1}");
-    num(&v, "b0_kmh");
-    let r2 = num(&v, "r2");
+    let r2 = num(car, "r2");
     assert!((0.0..=1.0).contains(&r2));
-    num(&v, "crush_at_56_kmh_m");
-    let speeds: Vec<f64> = v["speeds_kmh"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|x| x.as_f64().unwrap())
-        .collect();
-    let crush: Vec<f64> = v["crush_m"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|x| x.as_f64().unwrap())
-        .collect();
-    assert_eq!(speeds.len(), crush.len());
-    // Crush rises with speed up to 50 km/h, and 100 km/h crushes more than 20.
-    let upto_50: Vec<f64> = speeds
-        .iter()
-        .zip(&crush)
-        .filter(|(s, _)| **s >= 10.0 && **s <= 50.0)
-        .map(|(_, c)| *c)
-        .collect();
-    assert!(upto_50.windows(2).all(|w| w[1] > w[0]), "{crush:?}");
-    let at = |kmh: f64| crush[speeds.iter().position(|s| *s == kmh).unwrap()];
-    assert!(at(100.0) > at(20.0), "{crush:?}");
-    assert!(at(5.0) < 0.01, "a 5 km/h knock barely dents: {crush:?}");
-    exists(dir.path(), &["crush.csv", "crush.svg"]);
+    let speeds = v["speeds_kmh"].as_array().unwrap();
+    assert_eq!(speeds.len(), v["crush_m"].as_array().unwrap().len());
+    exists(
+        dir.path(),
+        &["crush.csv", "crush_consistency.csv", "crush.svg"],
+    );
+    assert_eq!(
+        car["meets_targets"], true,
+        "cordo_wrc misses {}: {car}",
+        car["failing"]
+    );
+}
+
+#[test]
+fn lod_quick_on_a_real_car() {
+    let dir = tempfile::tempdir().unwrap();
+    let v = run_with("lod", dir.path(), &["--budget-mm", "25,50,1000"]);
+    let car = &v["per_car"][0];
+    let budgets = car["budgets"].as_array().unwrap();
+    assert_eq!(budgets.len(), 3);
+    let mut last_cost = f64::INFINITY;
+    for b in budgets.iter().rev() {
+        let budget = b["budget_mm"].as_f64().unwrap();
+        if b["cheapest"].is_null() {
+            continue;
+        }
+        let rms = b["cheapest"]["rms_mm"].as_f64().unwrap();
+        let cost = b["cheapest"]["cost_us"].as_f64().unwrap();
+        assert!(rms <= budget, "{rms} mm over the {budget} mm budget");
+        assert!(cost <= last_cost || budget > 0.0, "{budgets:?}");
+        last_cost = last_cost.min(cost);
+    }
+    // A 1 m budget is met by the cheapest option of the sweep.
+    assert!(!budgets[2]["cheapest"].is_null(), "{budgets:?}");
+    // A tighter budget never costs less.
+    let cost = |i: usize| budgets[i]["cheapest"]["cost_us"].as_f64();
+    if let (Some(tight), Some(loose)) = (cost(0), cost(2)) {
+        assert!(tight >= loose, "{budgets:?}");
+    }
+    assert_eq!(
+        car["reference_converged"], true,
+        "reference not converged: {} mm",
+        car["reference_convergence_rms_mm"]
+    );
+    exists(dir.path(), &["lod.csv"]);
 }
 
 #[test]

@@ -79,3 +79,84 @@ fn every_cached_car_loads_crashes_and_skins() {
         );
     }
 }
+
+fn lab(args: &[&str], out: &std::path::Path) -> serde_json::Value {
+    let output = std::process::Command::new(env!("CARGO_BIN_EXE_crumple-lab"))
+        .args(args)
+        .arg("--out")
+        .arg(out)
+        .output()
+        .unwrap();
+    assert!(
+        output.status.success(),
+        "{args:?} failed: {}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    serde_json::from_slice(&output.stdout).unwrap()
+}
+
+/// `crush --quick` over the embedded car and every cached Trigger Rally car
+/// (one material table): every car meets every target.
+#[test]
+fn every_car_meets_the_crash_targets_with_one_material_table() {
+    let dir = tempfile::tempdir().unwrap();
+    let v = lab(&["crush", "--quick"], dir.path());
+    let cars = v["per_car"].as_array().unwrap();
+    assert_eq!(
+        cars.len(),
+        10,
+        "the embedded car and nine Trigger Rally cars"
+    );
+    let failing: Vec<String> = cars
+        .iter()
+        .filter(|c| c["meets_targets"] != true)
+        .map(|c| format!("{}: {}", c["car"], c["failing"]))
+        .collect();
+    assert!(
+        failing.is_empty(),
+        "{} cars miss targets:\n{}",
+        failing.len(),
+        failing.join("\n")
+    );
+}
+
+/// `scenes --quick` over every car: car-car vs wall, the slide and the
+/// rollover meet their targets.
+#[test]
+fn every_car_meets_the_scene_targets() {
+    let dir = tempfile::tempdir().unwrap();
+    let v = lab(&["scenes", "--quick"], dir.path());
+    let cars = v["per_car"].as_array().unwrap();
+    assert_eq!(cars.len(), 10);
+    let failing: Vec<String> = cars
+        .iter()
+        .filter(|c| c["meets_targets"] != true)
+        .map(|c| format!("{}: {}", c["car"], c["checks"]))
+        .collect();
+    assert!(
+        failing.is_empty(),
+        "{} cars miss scene targets:\n{}",
+        failing.len(),
+        failing.join("\n")
+    );
+}
+
+/// `stability --quick` on every cached car: XPBD is stable at the server's
+/// tick (1/60 s) in every case.
+#[test]
+fn xpbd_is_stable_at_the_tick_on_every_car() {
+    let mut unstable = Vec::new();
+    for path in crumple_lab::fleet::trigger_rally_paths().unwrap() {
+        let dir = tempfile::tempdir().unwrap();
+        let mesh = path.to_string_lossy().into_owned();
+        let v = lab(&["stability", "--quick", "--mesh", &mesh], dir.path());
+        let dt = v["largest_stable_dt_s"]["xpbd"].as_f64();
+        if !dt.is_some_and(|d| d >= 1.0 / 60.0 - 1e-6) {
+            unstable.push(format!(
+                "{}: largest stable XPBD dt {dt:?}, failures {}",
+                v["mesh"], v["failures_pbd_xpbd"]
+            ));
+        }
+    }
+    assert!(unstable.is_empty(), "{}", unstable.join("\n"));
+}
