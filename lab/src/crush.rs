@@ -29,7 +29,7 @@ use crate::chart::{self, Axes, Legend, Series};
 use crate::fit::{self, LineFit};
 use crate::fleet::{self, FleetCar};
 use crate::output::{self, f, round, Csv};
-use crate::{progress, LabError, RunOptions};
+use crate::{progress, scene, LabError, RunOptions};
 
 /// Crush below this (m) counts as none for the fit.
 pub const CRUSH_EPS_M: f32 = 0.001;
@@ -60,8 +60,11 @@ pub struct Run {
     pub speed_kmh: f32,
     /// Control points.
     pub n: u32,
-    /// Substeps per tick.
+    /// Substeps per tick requested (a floor: the world takes more where its
+    /// stability or travel bound asks).
     pub substeps: u32,
+    /// Mean substeps per deforming tick actually taken.
+    pub substeps_taken: f64,
     /// The report.
     pub report: CrashReport,
 }
@@ -239,6 +242,10 @@ impl Curve {
                 self.consistency.iter().find(|r| r.n == 60 && r.substeps == s)
                     .map(|r| round(f64::from(r.report.residual_crush_m), 4))
             }).collect::<Vec<_>>(),
+            "substeps_taken_at_56": SUBSTEPS.iter().map(|&s| {
+                self.consistency.iter().find(|r| r.n == 60 && r.substeps == s)
+                    .map(|r| round(r.substeps_taken, 1))
+            }).collect::<Vec<_>>(),
             "failing": failing,
             "meets_targets": self.meets_targets(),
         })
@@ -274,10 +281,6 @@ pub fn curve(
         tick();
     }
     let mut consistency = Vec::new();
-    let base = runs
-        .iter()
-        .find(|(v, _)| *v == 56.0)
-        .map(|(_, r)| r.clone());
     let mut add = |n: u32, s: u32, consistency: &mut Vec<Run>| -> Result<(), LabError> {
         if consistency
             .iter()
@@ -285,14 +288,12 @@ pub fn curve(
         {
             return Ok(());
         }
-        let report = match (&base, n, s) {
-            (Some(b), 60, 4) => b.clone(),
-            _ => run_crash(mesh, &config(56.0, mass_kg, n, s))?,
-        };
+        let (report, t) = scene::run_timed(mesh, &config(56.0, mass_kg, n, s))?;
         consistency.push(Run {
             speed_kmh: 56.0,
             n,
             substeps: s,
+            substeps_taken: t.mean_substeps(),
             report,
         });
         tick();
@@ -367,6 +368,7 @@ pub fn run(opts: &RunOptions) -> Result<Value, LabError> {
         "speed_kmh",
         "control_points",
         "substeps",
+        "mean_substeps_taken",
         "residual_crush_m",
         "peak_decel_g",
         "clamped_points",
@@ -396,6 +398,7 @@ pub fn run(opts: &RunOptions) -> Result<Value, LabError> {
                 r.speed_kmh.to_string(),
                 r.n.to_string(),
                 r.substeps.to_string(),
+                f(r.substeps_taken),
                 f(f64::from(r.report.residual_crush_m)),
                 f(f64::from(r.report.peak_decel_g)),
                 r.report.clamped_points.to_string(),

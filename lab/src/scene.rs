@@ -22,9 +22,20 @@ pub struct SceneTiming {
     pub changed_ticks: u64,
     /// Wall time of all `World::step` calls, s.
     pub step_s: f64,
+    /// Substeps run, summed over the ticks that deformed the car.
+    pub substeps: u64,
+    /// Ticks that deformed the car (ran substeps).
+    pub deforming_ticks: u64,
 }
 
 impl SceneTiming {
+    /// Mean substeps of the ticks that deformed the car (what the world took:
+    /// the requested count is a floor, raised by the stability and travel
+    /// bounds).
+    pub fn mean_substeps(&self) -> f64 {
+        self.substeps as f64 / self.deforming_ticks.max(1) as f64
+    }
+
     /// Mean µs per tick.
     pub fn us_per_tick(&self) -> f64 {
         self.step_s * 1e6 / self.ticks.max(1) as f64
@@ -51,6 +62,8 @@ pub fn run_timed(
         ticks: 0,
         changed_ticks: 0,
         step_s: 0.0,
+        substeps: 0,
+        deforming_ticks: 0,
     };
     let report = run_crash_with(mesh, cfg, &mut |world, inputs| {
         let start = Instant::now();
@@ -59,6 +72,10 @@ pub fn run_timed(
         timing.ticks += 1;
         if stats.changed_points > 0 {
             timing.changed_ticks += 1;
+        }
+        if stats.substeps > 0 {
+            timing.substeps += u64::from(stats.substeps);
+            timing.deforming_ticks += 1;
         }
         stats
     })?;

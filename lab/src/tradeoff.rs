@@ -192,6 +192,29 @@ pub fn scenes() -> [(&'static str, Barrier); 2] {
     ]
 }
 
+/// The solver parameters of a setting (`substeps` is the floor; the world
+/// takes more where the stability or travel bound asks).
+pub fn params(sim: SimCfg) -> SimParams {
+    SimParams {
+        solver: sim.solver,
+        substeps: sim.substeps,
+        max_substeps: SimParams::default().max_substeps.max(sim.substeps),
+        ..SimParams::default()
+    }
+}
+
+/// `p` at twice the time resolution: every substep bound halved (floor and
+/// cap doubled, stability and travel bounds halved).
+pub fn refined(p: SimParams) -> SimParams {
+    SimParams {
+        substeps: p.substeps * 2,
+        max_substeps: p.max_substeps * 2,
+        stability_beta: p.stability_beta * 0.5,
+        max_substep_travel_m: p.max_substep_travel_m * 0.5,
+        ..p
+    }
+}
+
 /// Runs one scene and its timing; returns the report with the simulation
 /// µs per tick and the fraction of ticks whose damage changed.
 pub fn crash(
@@ -200,21 +223,28 @@ pub fn crash(
     sim: SimCfg,
     barrier: Barrier,
 ) -> Result<(CrashReport, f64, f64), LabError> {
+    let (r, t) = crash_with(mesh, mass_kg, sim.n, params(sim), barrier)?;
+    let changed = t.changed_ticks as f64 / t.ticks.max(1) as f64;
+    Ok((r, t.us_per_tick(), changed))
+}
+
+/// One scene with explicit solver parameters; the report and its timing.
+pub fn crash_with(
+    mesh: &RenderMesh,
+    mass_kg: f32,
+    n: u32,
+    sim: SimParams,
+    barrier: Barrier,
+) -> Result<(CrashReport, scene::SceneTiming), LabError> {
     let cfg = CrashConfig {
         speed_kmh: SPEED_KMH,
         mass_kg,
-        control_points: sim.n,
-        sim: SimParams {
-            solver: sim.solver,
-            substeps: sim.substeps,
-            ..SimParams::default()
-        },
+        control_points: n,
+        sim,
         barrier,
         ..CrashConfig::default()
     };
-    let (report, t) = scene::run_timed(mesh, &cfg)?;
-    let changed = t.changed_ticks as f64 / t.ticks.max(1) as f64;
-    Ok((report, t.us_per_tick(), changed))
+    scene::run_timed(mesh, &cfg)
 }
 
 fn disp(r: &CrashReport) -> Vec<Vec3> {
@@ -282,29 +312,32 @@ pub struct Reference {
     pub cfg: SimCfg,
     /// One report per scene of [`scenes`].
     pub reports: Vec<CrashReport>,
-    /// RMS difference of the control field against half the substeps, mm.
+    /// RMS difference of the control field against the same N at twice the
+    /// time resolution ([`refined`]), mm.
     pub convergence_rms_mm: f64,
-    /// Residual crush of the two runs per scene `(reference, half)`.
+    /// Residual crush per scene `(reference, refined)`.
     pub crush_m: Vec<(f32, f32)>,
+    /// Mean substeps per deforming tick per scene `(reference, refined)`.
+    pub substeps: Vec<(f64, f64)>,
 }
 
 impl Reference {
-    /// Runs the reference of `mesh` (and its half-substep check).
+    /// Runs the reference of `mesh` and its convergence check (the same N at
+    /// twice the time resolution: with substeps chosen by the stability
+    /// bound, halving the requested count alone may change nothing).
     pub fn run(mesh: &RenderMesh, mass_kg: f32, cfg: SimCfg) -> Result<Self, LabError> {
-        let half = SimCfg {
-            substeps: (cfg.substeps / 2).max(1),
-            ..cfg
-        };
         let mut reports = Vec::new();
         let (mut sum, mut count) = (0.0, 0usize);
         let mut crush_m = Vec::new();
+        let mut substeps = Vec::new();
         for (_, barrier) in scenes() {
-            let (r, _, _) = crash(mesh, mass_kg, cfg, barrier)?;
-            let (h, _, _) = crash(mesh, mass_kg, half, barrier)?;
+            let (r, tr) = crash_with(mesh, mass_kg, cfg.n, params(cfg), barrier)?;
+            let (h, th) = crash_with(mesh, mass_kg, cfg.n, refined(params(cfg)), barrier)?;
             let (s, _) = errors(&disp(&r), &disp(&h));
             sum += s;
             count += r.damage.len();
             crush_m.push((r.residual_crush_m, h.residual_crush_m));
+            substeps.push((tr.mean_substeps(), th.mean_substeps()));
             reports.push(r);
         }
         Ok(Self {
@@ -312,6 +345,7 @@ impl Reference {
             reports,
             convergence_rms_mm: (sum / count.max(1) as f64).sqrt(),
             crush_m,
+            substeps,
         })
     }
 
@@ -499,13 +533,18 @@ pub fn run(opts: &RunOptions) -> Result<Value, LabError> {
         "max_deviation_ok",
         "clamped_points",
         "max_point_displacement_m",
+        "mean_substeps_taken",
     ]);
     for sim in &sims {
         let mut reports = Vec::new();
         let mut sim_us = 0.0;
         let mut changed = 0.0;
         for (name, barrier) in &scenes {
-            let (report, us, ch) = crash(mesh, mass, *sim, *barrier)?;
+            let (report, t) = crash_with(mesh, mass, sim.n, params(*sim), *barrier)?;
+            let (us, ch) = (
+                t.us_per_tick(),
+                t.changed_ticks as f64 / t.ticks.max(1) as f64,
+            );
             runs.row(&[
                 (*name).into(),
                 sim.n.to_string(),
@@ -520,6 +559,7 @@ pub fn run(opts: &RunOptions) -> Result<Value, LabError> {
                 report.max_deviation_ok.to_string(),
                 report.clamped_points.to_string(),
                 f(max_disp(&report)),
+                f(t.mean_substeps()),
             ]);
             sim_us += us / scenes.len() as f64;
             changed += ch / scenes.len() as f64;
@@ -673,6 +713,7 @@ pub fn run(opts: &RunOptions) -> Result<Value, LabError> {
     let falls = by_n.windows(2).all(|w| w[1].rms_mm < w[0].rms_mm);
     let within_floor = by_n.iter().all(|p| p.rms_mm <= 1.5 * p.floor_mm);
     let pole = &reference.reports[1];
+    let substeps_taken = &reference.substeps;
     Ok(json!({
         "experiment": "tradeoff",
         "mesh": fc.car.name,
@@ -684,13 +725,15 @@ pub fn run(opts: &RunOptions) -> Result<Value, LabError> {
             "substeps": sw.reference.substeps,
             "solver": "xpbd",
             "skin": "the run's own (alpha, k)",
-            "convergence_substeps": (sw.reference.substeps / 2).max(1),
+            "convergence_check": "same N at twice the time resolution (substep floor and cap x2, stability and travel bounds x1/2)",
             "convergence_rms_mm": round(reference.convergence_rms_mm, 3),
             "converged": reference.converged(),
-            "scenes": scenes.iter().zip(&reference.reports).zip(&reference.crush_m).map(|(((name, _), r), c)| json!({
+            "scenes": scenes.iter().zip(&reference.reports).zip(&reference.crush_m).zip(substeps_taken).map(|((((name, _), r), c), st)| json!({
                 "scene": name,
                 "residual_crush_m": round(f64::from(r.residual_crush_m), 4),
-                "residual_crush_half_substeps_m": round(f64::from(c.1), 4),
+                "residual_crush_refined_m": round(f64::from(c.1), 4),
+                "mean_substeps_per_tick": round(st.0, 1),
+                "mean_substeps_per_tick_refined": round(st.1, 1),
                 "largest_point_displacement_m": round(max_disp(r), 4),
                 "clamped_points": r.clamped_points,
                 "finite": r.finite,

@@ -285,8 +285,7 @@ impl Scene {
             t.finite &= d.positions().iter().all(|p| p.is_finite());
             let s = self.world.snapshot(t.car)?;
             t.finite &= s.position.is_finite() && s.linvel.is_finite() && s.angvel.is_finite();
-            let up = (s.rotation * Vec3::Y).y.clamp(-1.0, 1.0);
-            t.max_tilt_deg = t.max_tilt_deg.max(up.acos().to_degrees());
+            t.max_tilt_deg = t.max_tilt_deg.max(tilt_deg(s.rotation));
             if coasting {
                 let decel = (t.last_v - s.linvel).dot(t.heading) / dt / g;
                 t.peak_decel_g = t.peak_decel_g.max(decel);
@@ -418,6 +417,12 @@ impl Scene {
             rest_points: rest.clone(),
         })
     }
+}
+
+/// Angle between a body's up axis and the vertical, degrees (0 upright,
+/// 180 on its roof): at least its roll and its pitch.
+fn tilt_deg(rotation: glam::Quat) -> f32 {
+    (rotation * Vec3::Y).y.clamp(-1.0, 1.0).acos().to_degrees()
 }
 
 /// Indices of `points` sorted by `key` (ties by index).
@@ -669,4 +674,59 @@ pub fn run_rollover_on(
         rolled: run.max_roll_pitch_deg > 90.0,
         run,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use glam::Quat;
+
+    #[test]
+    fn tilt_is_roll_or_pitch_and_180_on_the_roof() {
+        assert!(tilt_deg(Quat::IDENTITY).abs() < 1e-3);
+        // Yaw alone is no tilt.
+        assert!(tilt_deg(Quat::from_rotation_y(2.0)).abs() < 1e-3);
+        let roll = Quat::from_rotation_x(30f32.to_radians());
+        assert!((tilt_deg(roll) - 30.0).abs() < 1e-2);
+        let pitch = Quat::from_rotation_z(-50f32.to_radians());
+        assert!((tilt_deg(pitch) - 50.0).abs() < 1e-2);
+        let roof = Quat::from_rotation_x(std::f32::consts::PI);
+        assert!((tilt_deg(roof) - 180.0).abs() < 1e-2);
+    }
+
+    #[test]
+    fn sorted_by_breaks_ties_by_index() {
+        let pts = [Vec3::X, Vec3::ZERO, Vec3::X, -Vec3::X];
+        assert_eq!(sorted_by(&pts, |p| p.x), vec![3, 1, 0, 2]);
+    }
+
+    #[test]
+    fn energy_counts_motion_spin_and_height() {
+        let t = Track {
+            car: CarId(0),
+            heading: Vec3::X,
+            mass_kg: 1000.0,
+            inertia: Vec3::new(100.0, 200.0, 300.0),
+            start_y: 0.5,
+            start_kinetic_j: 0.0,
+            deviation_ok: true,
+            finite: true,
+            peak_decel_g: 0.0,
+            max_tilt_deg: 0.0,
+            max_energy_j: 0.0,
+            impact_speed: None,
+            max_speed_after: 0.0,
+            last_v: Vec3::ZERO,
+        };
+        let s = CarSnapshot {
+            position: Vec3::new(3.0, 1.5, 0.0),
+            rotation: Quat::IDENTITY,
+            linvel: Vec3::new(10.0, 0.0, 0.0),
+            angvel: Vec3::new(0.0, 2.0, 0.0),
+            at_rest: false,
+        };
+        // 0.5·1000·100 + 0.5·200·4 + 1000·9.81·1.0
+        let e = t.energy(&s, 9.81);
+        assert!((e - (50_000.0 + 400.0 + 9_810.0)).abs() < 0.5, "{e}");
+    }
 }

@@ -25,11 +25,7 @@ pub(super) fn inner_layer(rest: &[Vec3], core: Vec3) -> Vec<Vec3> {
 
 /// Signed volume of the tetrahedron (a, b, c, d), in f64.
 pub(super) fn signed_volume(a: Vec3, b: Vec3, c: Vec3, d: Vec3) -> f64 {
-    let (u, v, w) = (
-        (b - a).as_dvec3(),
-        (c - a).as_dvec3(),
-        (d - a).as_dvec3(),
-    );
+    let (u, v, w) = ((b - a).as_dvec3(), (c - a).as_dvec3(), (d - a).as_dvec3());
     u.dot(v.cross(w)) / 6.0
 }
 
@@ -79,11 +75,7 @@ pub(super) fn masses(
     let rho = f64::from(total_kg) / total_vol.max(1e-12);
     let mut point = vec![0.0f64; n];
     for (t, v) in tets.iter().zip(&vols) {
-        let surface: Vec<usize> = t
-            .iter()
-            .map(|&i| i as usize)
-            .filter(|&i| i < n)
-            .collect();
+        let surface: Vec<usize> = t.iter().map(|&i| i as usize).filter(|&i| i < n).collect();
         for &i in &surface {
             point[i] += rho * v / surface.len() as f64;
         }
@@ -93,7 +85,10 @@ pub(super) fn masses(
     let sum: f64 = point.iter().map(|m| m.max(floor)).sum();
     let scale = f64::from(total_kg) / sum;
     (
-        point.iter().map(|m| (m.max(floor) * scale) as f32).collect(),
+        point
+            .iter()
+            .map(|m| (m.max(floor) * scale) as f32)
+            .collect(),
         vols.iter().map(|v| (rho * v * scale) as f32).collect(),
     )
 }

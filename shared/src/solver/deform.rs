@@ -12,8 +12,8 @@
 use glam::Vec3;
 
 use super::material::{Material, MaterialId, MaterialTable};
-use super::tet::Tet;
 use super::params::{SimParams, SolverKind};
+use super::tet::Tet;
 use crate::control::ControlMesh;
 
 /// Why a deformable could not be set up.

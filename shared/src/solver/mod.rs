@@ -18,7 +18,7 @@ mod material;
 mod params;
 mod tet;
 
-pub use tet::Tet;
 pub use deform::{DeformError, Deformable};
 pub use material::{Material, MaterialId, MaterialTable};
 pub use params::{SimParams, SolverKind};
+pub use tet::Tet;

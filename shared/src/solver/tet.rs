@@ -157,7 +157,12 @@ impl Tet {
                 (f.determinant() - 1.0, det_gradient(f), self.compliance_vol)
             };
             let g = p * self.rest_inv.transpose();
-            let grads = [-(g.x_axis + g.y_axis + g.z_axis), g.x_axis, g.y_axis, g.z_axis];
+            let grads = [
+                -(g.x_axis + g.y_axis + g.z_axis),
+                g.x_axis,
+                g.y_axis,
+                g.z_axis,
+            ];
             let wsum: f32 = (0..4).map(|i| w[i] * grads[i].length_squared()).sum();
             if !(wsum > 1e-12) {
                 continue;
@@ -191,8 +196,9 @@ impl Tet {
         let ds = edges(x);
         let f = ds * self.rest_inv;
         let e = (f.transpose() * f - Mat3::IDENTITY) * 0.5;
-        let norm = (e.x_axis.length_squared() + e.y_axis.length_squared() + e.z_axis.length_squared())
-            .sqrt();
+        let norm =
+            (e.x_axis.length_squared() + e.y_axis.length_squared() + e.z_axis.length_squared())
+                .sqrt();
         let limit = self.yield_strain + self.hardening * self.plastic_strain;
         if !(norm > limit) {
             return;

@@ -130,7 +130,13 @@ impl World {
             }
             // The hull follows the dent, but never below the undamaged
             // car's floor: a dent pushed downwards must not lift the car.
-            let floor = car.model.control.rest.iter().map(|p| p.y).fold(f32::INFINITY, f32::min);
+            let floor = car
+                .model
+                .control
+                .rest
+                .iter()
+                .map(|p| p.y)
+                .fold(f32::INFINITY, f32::min);
             let shape: Vec<Vec3> = car
                 .deform
                 .positions()
