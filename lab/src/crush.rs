@@ -252,8 +252,15 @@ impl Curve {
     }
 }
 
-fn config(speed_kmh: f32, mass_kg: f32, n: u32, substeps: u32) -> CrashConfig {
+fn config(
+    speed_kmh: f32,
+    mass_kg: f32,
+    n: u32,
+    substeps: u32,
+    materials: &MaterialTable,
+) -> CrashConfig {
     CrashConfig {
+        materials: materials.clone(),
         speed_kmh,
         mass_kg,
         control_points: n,
@@ -275,9 +282,30 @@ pub fn curve(
     substeps: &[u32],
     tick: &mut dyn FnMut(),
 ) -> Result<Curve, LabError> {
+    curve_with(
+        mesh,
+        mass_kg,
+        &MaterialTable::default(),
+        speeds,
+        ns,
+        substeps,
+        tick,
+    )
+}
+
+/// [`curve`] with a material table.
+pub fn curve_with(
+    mesh: &RenderMesh,
+    mass_kg: f32,
+    table: &MaterialTable,
+    speeds: &[f32],
+    ns: &[u32],
+    substeps: &[u32],
+    tick: &mut dyn FnMut(),
+) -> Result<Curve, LabError> {
     let mut runs = Vec::with_capacity(speeds.len());
     for &v in speeds {
-        runs.push((v, run_crash(mesh, &config(v, mass_kg, 60, 4))?));
+        runs.push((v, run_crash(mesh, &config(v, mass_kg, 60, 4, table))?));
         tick();
     }
     let mut consistency = Vec::new();
@@ -288,7 +316,7 @@ pub fn curve(
         {
             return Ok(());
         }
-        let (report, t) = scene::run_timed(mesh, &config(56.0, mass_kg, n, s))?;
+        let (report, t) = scene::run_timed(mesh, &config(56.0, mass_kg, n, s, table))?;
         consistency.push(Run {
             speed_kmh: 56.0,
             n,

@@ -34,6 +34,7 @@ pub mod bandwidth;
 pub mod car;
 pub mod chart;
 pub mod crush;
+pub mod crush_search;
 pub mod error;
 pub mod fit;
 pub mod fleet;

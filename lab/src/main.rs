@@ -7,7 +7,8 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 use crumple_lab::{
-    bandwidth, crush, lod, report, scaling, scenes, stability, tradeoff, LabError, RunOptions,
+    bandwidth, crush, crush_search, lod, report, scaling, scenes, stability, tradeoff, LabError,
+    RunOptions,
 };
 
 #[derive(Parser, Debug)]
@@ -45,6 +46,8 @@ enum Experiment {
     /// Residual crush against speed, Campbell fit, recommended materials.
     Crush(Common),
     Bandwidth(Common),
+    /// Tuning aid: a grid of material tables, each on every car.
+    CrushSearch(Common),
     /// The paper's other scenes (car-car, wall slide, rollover) on every car.
     Scenes(Common),
     /// Per car and error budget, the cheapest control points and substeps.
@@ -89,6 +92,7 @@ fn run(cli: Cli) -> Result<serde_json::Value, LabError> {
         Experiment::Crush(c) => single(c, crush::run),
         Experiment::Bandwidth(c) => single(c, bandwidth::run_experiment),
         Experiment::Scenes(c) => single(c, scenes::run),
+        Experiment::CrushSearch(c) => single(c, crush_search::run),
         Experiment::Lod { common, budget_mm } => {
             let o = options(common);
             let s = lod::run(&o, budget_mm)?;
