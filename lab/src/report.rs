@@ -332,7 +332,7 @@ pub fn write(out: &Path) -> Result<Value, LabError> {
                 let _ = writeln!(
                     md,
                     "\nCrush at 56 km/h (m) by N {:?} (4 substeps) and by substeps {:?} (N = 60):\n\n\
-                     | car | by N | by substeps |\n|---|---|---|",
+                     | car | by N | by substeps (requested) | substeps taken per tick |\n|---|---|---|---|",
                     crush::LOD_NS,
                     crush::SUBSTEPS
                 );
@@ -343,6 +343,7 @@ pub fn write(out: &Path) -> Result<Value, LabError> {
                             show(&c["car"]),
                             show(&c["crush_56_by_n"]),
                             show(&c["crush_56_by_substeps"]),
+                            show(&c["substeps_taken_at_56"]),
                         ],
                     );
                 }
@@ -353,10 +354,10 @@ pub fn write(out: &Path) -> Result<Value, LabError> {
                     md,
                     "\nTargets: car-car/wall crush ratio 0.8..1.2 (50 + 50 km/h vs 50 km/h); \
                      slide at 60 km/h, 10°: front within 2 cm, side dented; rollover off a \
-                     one-sided ramp at 80 km/h: roof dented, finite.\n\n\
+                     one-sided ramp at 80 km/h: the car rolls (tilt > 90°), the roof is dented, finite.\n\n\
                      | car | kg | car-car/wall | car-car crush m | wall crush m | slide front m | \
-                     slide side dent m | roof crush m | rollover tilt ° | finite | meets |\n|{}",
-                    "---|".repeat(11)
+                     slide side dent m | roof crush m | rollover tilt ° | rolled | finite | meets |\n|{}",
+                    "---|".repeat(12)
                 );
                 for c in s["per_car"].as_array().cloned().unwrap_or_default() {
                     row(
@@ -371,6 +372,7 @@ pub fn write(out: &Path) -> Result<Value, LabError> {
                             "slide_side_dent_m",
                             "rollover_roof_crush_m",
                             "rollover_max_tilt_deg",
+                            "rollover_rolled",
                             "rollover_finite",
                             "meets_targets",
                         ]

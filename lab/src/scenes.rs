@@ -70,6 +70,8 @@ impl CarScenes {
                 self.rollover.rollover_roof_crush_m > 0.0,
             ),
             ("rollover_finite", self.rollover.rollover_finite),
+            // The scene tests a rollover only if the car rolled.
+            ("rollover_rolled", self.rollover.rolled),
             (
                 "finite",
                 self.car_car.cars.iter().all(|r| r.finite)

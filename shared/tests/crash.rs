@@ -308,10 +308,10 @@ fn paper_scenes_on_the_default_car() {
         ));
     }
     let r = run_rollover(&mesh, &cfg(80.0)).unwrap();
-    if !(r.rollover_finite && r.rollover_roof_crush_m > 0.0) {
+    if !(r.rollover_finite && r.rolled && r.rollover_roof_crush_m > 0.0) {
         missed.push(format!(
-            "rollover_roof_crush_m {:.3}, rollover_finite {}, max tilt {:.0}°",
-            r.rollover_roof_crush_m, r.rollover_finite, r.run.max_roll_pitch_deg
+            "rollover_roof_crush_m {:.4}, rollover_finite {}, rolled {}, max tilt {:.0}°",
+            r.rollover_roof_crush_m, r.rollover_finite, r.rolled, r.run.max_roll_pitch_deg
         ));
     }
     assert!(missed.is_empty(), "{}", missed.join("\n"));
