@@ -4,8 +4,8 @@
 //! construction (finite state, the deviation bound):
 //! - mechanical energy (rigid kinetic plus gravitational, every car) never
 //!   above the initial kinetic energy plus the engine's work;
-//! - no car faster after the first contact than the fastest car was at it
-//!   (plus what its engine can add since);
+//! - no car faster after the first contact than the fastest car was just
+//!   before it (plus what its engine can add since);
 //! - the deviation clamp is not reached in scenes whose closing speed stays
 //!   below 80 km/h.
 //!
@@ -177,6 +177,12 @@ fn a_thousand_random_crashes_conserve_energy_and_stay_bounded() {
             // wheels at full force along the car's speed.
             let drive = 2.0 * params.engine_force_n * input.throttle.abs();
             let before = world.snapshot(car).unwrap().linvel.length();
+            // The fastest car before this tick: the impact speed if this
+            // tick makes the first contact.
+            let fastest_before = ids
+                .iter()
+                .map(|&id| horizontal_speed(&world, id))
+                .fold(0.0, f32::max);
             let stats = world.step(&[(car, input)]);
             let after = world.snapshot(car).unwrap().linvel.length();
             engine_j += drive * before.max(after) * dt;
@@ -191,11 +197,7 @@ fn a_thousand_random_crashes_conserve_energy_and_stay_bounded() {
                 engine_dv += drive / driven_mass * dt;
             }
             if stats.contacts > 0 && impact_speed.is_none() {
-                impact_speed = Some(
-                    ids.iter()
-                        .map(|&id| horizontal_speed(&world, id))
-                        .fold(0.0, f32::max),
-                );
+                impact_speed = Some(fastest_before);
             }
             for &id in &ids {
                 let d = world.deformable(id).unwrap();
