@@ -85,7 +85,7 @@ fn tradeoff_quick_on_a_real_car() {
     let reference = &v["reference"];
     assert_eq!(
         reference["converged"], true,
-        "reference not converged: {} mm RMS against half its substeps",
+        "reference not converged: {} mm RMS against twice its time resolution",
         reference["convergence_rms_mm"]
     );
     assert_eq!(v["pole_sane"], true, "pole scene: {}", reference["scenes"]);
