@@ -683,9 +683,9 @@ mod tests {
 
     #[test]
     fn tilt_is_roll_or_pitch_and_180_on_the_roof() {
-        assert!(tilt_deg(Quat::IDENTITY).abs() < 1e-3);
-        // Yaw alone is no tilt.
-        assert!(tilt_deg(Quat::from_rotation_y(2.0)).abs() < 1e-3);
+        assert!(tilt_deg(Quat::IDENTITY).abs() < 0.05);
+        // Yaw alone is no tilt (f32 acos near 1 resolves about 0.02°).
+        assert!(tilt_deg(Quat::from_rotation_y(2.0)).abs() < 0.05);
         let roll = Quat::from_rotation_x(30f32.to_radians());
         assert!((tilt_deg(roll) - 30.0).abs() < 1e-2);
         let pitch = Quat::from_rotation_z(-50f32.to_radians());
