@@ -360,7 +360,7 @@ pub fn speeds(quick: bool) -> Vec<f32> {
 /// Runs the experiment and returns its summary.
 pub fn run(opts: &RunOptions) -> Result<Value, LabError> {
     output::ensure_dir(&opts.out)?;
-    let cars = fleet::fleet(opts.mesh.as_deref())?;
+    let cars = fleet::fleet(opts)?;
     let speeds = speeds(opts.quick);
     let (ns, subs): (&[u32], &[u32]) = if opts.quick {
         (&[24, 60, 250], &[4, 16])

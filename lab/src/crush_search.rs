@@ -95,7 +95,7 @@ fn passes(c: &Curve, target: &str) -> bool {
 /// Runs the experiment and returns its summary.
 pub fn run(opts: &RunOptions) -> Result<Value, LabError> {
     output::ensure_dir(&opts.out)?;
-    let cars = fleet::fleet(opts.mesh.as_deref())?;
+    let cars = fleet::fleet(opts)?;
     let grid = grid(opts.quick);
     let speeds = crush::speeds(true);
     let pb = progress::bar((grid.len() * cars.len()) as u64, "crush-search");

@@ -1,17 +1,18 @@
 //! The cars an experiment runs over: the embedded default car and every
-//! Trigger Rally car in the cache (`car::cache_dir()/vehicles/*/`), each with
-//! its mass (the `.vehicle` file's `mass`, else the default car's).
+//! Trigger Rally car in the cache (`car::trigger_cars`), each with its mass
+//! from its car description (the `.vehicle` file's `mass`), or the one car
+//! that `--car`/`--mesh` names.
 
 use std::path::{Path, PathBuf};
 
-use crumple_shared::mesh::DEFAULT_CAR_MASS_KG;
+use crumple_shared::asset::Overrides;
 
-use crate::{car, LabError};
+use crate::{car, LabError, RunOptions};
 
 /// One car of the fleet.
 #[derive(Clone, Debug)]
 pub struct FleetCar {
-    /// The loaded car (mesh and name).
+    /// The loaded car (mesh, name and asset).
     pub car: car::Car,
     /// Mass, kg.
     pub mass_kg: f32,
@@ -19,72 +20,35 @@ pub struct FleetCar {
     pub path: Option<PathBuf>,
 }
 
-/// Every Trigger Rally body in the cache, sorted by name.
+/// Every Trigger Rally car in the cache (its `.vehicle` file).
 pub fn trigger_rally_paths() -> Result<Vec<PathBuf>, LabError> {
-    let vehicles = car::cache_dir().join("vehicles");
-    let dirs = std::fs::read_dir(&vehicles).map_err(LabError::io(&vehicles))?;
-    let mut out: Vec<PathBuf> = dirs
-        .filter_map(Result::ok)
-        .map(|d| {
-            let name = d.file_name().to_string_lossy().into_owned();
-            d.path().join(format!("{name}.obj"))
-        })
-        .filter(|p| p.is_file())
-        .collect();
-    out.sort();
-    Ok(out)
-}
-
-/// The mass of a Trigger Rally car: the first `mass="..."` of the
-/// `.vehicle` file next to the mesh, if there is one.
-pub fn vehicle_mass(mesh: &Path) -> Result<Option<f32>, LabError> {
-    let vehicle = mesh.with_extension("vehicle");
-    if !vehicle.is_file() {
-        return Ok(None);
-    }
-    let text = std::fs::read_to_string(&vehicle).map_err(LabError::io(&vehicle))?;
-    let bad = |reason: &str| LabError::Frame {
-        path: vehicle.clone(),
-        reason: reason.into(),
-    };
-    let Some(i) = text.find("mass=\"") else {
-        return Ok(None);
-    };
-    let value = &text[i + 6..];
-    let end = value.find('"').ok_or_else(|| bad("unterminated mass"))?;
-    let m: f32 = value[..end]
-        .trim()
-        .parse()
-        .map_err(|_| bad("mass is not a number"))?;
-    if !(m.is_finite() && m > 0.0) {
-        return Err(bad("mass must be positive"));
-    }
-    Ok(Some(m))
+    car::trigger_cars()
 }
 
 /// Loads one car (`None`: the embedded default car).
-pub fn load(path: Option<&Path>) -> Result<FleetCar, LabError> {
-    let car = car::load(path)?;
-    let mass_kg = match path {
-        Some(p) => vehicle_mass(p)?.unwrap_or(DEFAULT_CAR_MASS_KG),
-        None => DEFAULT_CAR_MASS_KG,
-    };
+pub fn load(path: Option<&Path>, overrides: &Overrides) -> Result<FleetCar, LabError> {
+    let car = car::load_with(path, overrides)?;
     Ok(FleetCar {
+        mass_kg: car.asset.mass_kg,
         car,
-        mass_kg,
         path: path.map(Path::to_path_buf),
     })
 }
 
-/// The fleet: with `mesh`, that car alone; else the embedded car and every
-/// cached Trigger Rally car (an error if the cache is missing).
-pub fn fleet(mesh: Option<&Path>) -> Result<Vec<FleetCar>, LabError> {
-    if let Some(m) = mesh {
-        return Ok(vec![load(Some(m))?]);
+/// The car of an experiment's options.
+pub fn load_run(opts: &RunOptions) -> Result<FleetCar, LabError> {
+    load(opts.mesh.as_deref(), &opts.overrides)
+}
+
+/// The fleet: with `--car`/`--mesh`, that car alone; else the embedded car
+/// and every cached Trigger Rally car (an error if the cache is missing).
+pub fn fleet(opts: &RunOptions) -> Result<Vec<FleetCar>, LabError> {
+    if opts.mesh.is_some() {
+        return Ok(vec![load_run(opts)?]);
     }
-    let mut out = vec![load(None)?];
+    let mut out = vec![load(None, &Overrides::default())?];
     for p in trigger_rally_paths()? {
-        out.push(load(Some(&p))?);
+        out.push(load(Some(&p), &Overrides::default())?);
     }
     Ok(out)
 }

@@ -62,7 +62,7 @@ pub fn cheapest(options: &[LodOption], budget_mm: f64) -> Option<LodOption> {
 /// Runs the experiment for the given budgets and returns its summary.
 pub fn run(opts: &RunOptions, budgets_mm: &[f64]) -> Result<Value, LabError> {
     output::ensure_dir(&opts.out)?;
-    let cars = fleet::fleet(opts.mesh.as_deref())?;
+    let cars = fleet::fleet(opts)?;
     let (ns, subs, reference): (&[u32], &[u32], SimCfg) = if opts.quick {
         (
             &[12, 24, 60, 120],

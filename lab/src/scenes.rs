@@ -140,7 +140,7 @@ pub fn car_scenes(
 /// Runs the experiment and returns its summary.
 pub fn run(opts: &RunOptions) -> Result<Value, LabError> {
     output::ensure_dir(&opts.out)?;
-    let cars = fleet::fleet(opts.mesh.as_deref())?;
+    let cars = fleet::fleet(opts)?;
     let pb = progress::bar(cars.len() as u64, "scenes");
     let mut results = Vec::new();
     for c in &cars {

@@ -494,7 +494,7 @@ impl<'a> Evaluator<'a> {
 /// Runs the experiment and returns its summary.
 pub fn run(opts: &RunOptions) -> Result<Value, LabError> {
     output::ensure_dir(&opts.out)?;
-    let fc = fleet::load(opts.mesh.as_deref())?;
+    let fc = fleet::load_run(opts)?;
     let mesh = &fc.car.mesh;
     let mass = fc.mass_kg;
     let sw = sweep(opts.quick);
