@@ -40,6 +40,10 @@ pub(super) struct Target<'a> {
     pub(super) max: Vec3,
     /// The other car's index, or `None` for a static obstacle.
     pub(super) car: Option<usize>,
+    /// The ground: it deforms the points but does not push the body (rapier
+    /// carries the body on its wheels and its collision hull), so a dent
+    /// bulging downwards cannot lift the car.
+    pub(super) ground: bool,
 }
 
 /// Fastest the bottoming impulse pushes a body out of an obstacle, m/s.
@@ -161,7 +165,7 @@ pub(super) fn project_points(
     }
     let before: Vec<Vec3> = deform.positions().to_vec();
     // Per point: the target it touched and the contact normal (car frame).
-    let mut hit: Vec<Option<(Option<usize>, Vec3)>> = vec![None; before.len()];
+    let mut hit: Vec<Option<(usize, Vec3)>> = vec![None; before.len()];
     let at = |deform: &Deformable, sample: &ContactSample, prev: bool| {
         sample.0.iter().fold(Vec3::ZERO, |acc, &(i, b)| {
             let i = i as usize;
@@ -174,7 +178,7 @@ pub(super) fn project_points(
     };
     for sample in samples {
         let mut local = at(deform, sample, false);
-        for (t, (now, then, min, max)) in targets.iter().zip(&local_targets) {
+        for (k, (t, (now, then, min, max))) in targets.iter().zip(&local_targets).enumerate() {
             if local.cmplt(*min).any() || local.cmpgt(*max).any() {
                 continue;
             }
@@ -214,17 +218,25 @@ pub(super) fn project_points(
                 let share = b / deform.mass(i) / denom;
                 let p = deform.positions()[i] + delta * share;
                 deform.set_position(i, p);
-                hit[i] = Some((t.car, normal));
+                hit[i] = Some((k, normal));
             }
             local += delta;
         }
     }
+    // Per static obstacle: the normal impulse it gave and where, for one
+    // friction impulse (per-point friction impulses, each stopping the
+    // sliding on its own, would add up to many times too much).
+    let mut friction: Vec<(f32, Vec3, Vec3)> = vec![(0.0, Vec3::ZERO, Vec3::ZERO); targets.len()];
     let mut touching = 0;
     for (i, target) in hit.iter().enumerate() {
-        let Some((car, normal)) = *target else {
+        let Some((k, normal)) = *target else {
             continue;
         };
         touching += 1;
+        let t = targets[k];
+        if t.ground {
+            continue;
+        }
         let n = motion.rot * normal;
         let push = motion.rot * (before[i] - deform.predicted(i));
         let into = -push.dot(n);
@@ -232,29 +244,36 @@ pub(super) fn project_points(
             continue;
         }
         let at = motion.to_world(deform.positions()[i]);
-        let normal_impulse = n * (deform.mass(i) * into / h);
-        motion.apply_impulse(normal_impulse, at);
-        let mut impulse = normal_impulse;
-        if car.is_none() {
-            // Coulomb friction against a static obstacle: oppose the body's
-            // sliding there, never beyond stopping it.
-            let v = motion.velocity_at(at);
-            let vt = v - n * v.dot(n);
-            let speed = vt.length();
-            if speed > 1e-6 {
-                let dir = vt / speed;
-                let stop = speed / motion.inv_effective_mass(dir, at);
-                let j = -dir * stop.min(FRICTION * normal_impulse.length());
-                motion.apply_impulse(j, at);
-                impulse += j;
-            }
-        }
-        if let Some(car) = car {
-            reactions.push(Reaction {
+        let impulse = n * (deform.mass(i) * into / h);
+        motion.apply_impulse(impulse, at);
+        match t.car {
+            Some(car) => reactions.push(Reaction {
                 car,
                 impulse: -impulse,
                 at,
-            });
+            }),
+            None => {
+                let f = &mut friction[k];
+                let j = impulse.length();
+                *f = (f.0 + j, f.1 + at * j, f.2 + impulse);
+            }
+        }
+    }
+    // Coulomb friction against each static obstacle: oppose the body's
+    // sliding at the contact's centre, never beyond stopping it.
+    for (j_n, moment, sum) in friction {
+        if j_n <= 0.0 {
+            continue;
+        }
+        let at = moment / j_n;
+        let n = sum.normalize_or_zero();
+        let v = motion.velocity_at(at);
+        let vt = v - n * v.dot(n);
+        let speed = vt.length();
+        if speed > 1e-6 {
+            let dir = vt / speed;
+            let stop = speed / motion.inv_effective_mass(dir, at);
+            motion.apply_impulse(-dir * stop.min(FRICTION * j_n), at);
         }
     }
     touching

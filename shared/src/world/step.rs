@@ -332,6 +332,7 @@ impl World {
             min: Vec3::new(f32::MIN, f32::MIN, f32::MIN),
             max: Vec3::new(f32::MAX, 0.0, f32::MAX),
             car: None,
+            ground: true,
         };
         let static_targets: Vec<Vec<Target<'_>>> = island
             .iter()
@@ -350,6 +351,7 @@ impl World {
                             min,
                             max,
                             car: None,
+                            ground: false,
                         }
                     })
                     .chain(ground)
@@ -383,6 +385,7 @@ impl World {
                         min: aabb.mins,
                         max: aabb.maxs,
                         car: Some(kj),
+                        ground: false,
                     });
                 }
                 let all: Vec<&Target<'_>> =
