@@ -75,7 +75,17 @@ fn a_thousand_random_crashes_stay_finite_and_bounded() {
 #[ignore = "issue 7 open: 6 of 1000 seeds fail (energy at 300 km/h on seed 304, the clamp at 76 km/h on seed 271)"]
 fn a_thousand_random_crashes_conserve_energy() {
     let failures = run_scenes();
-    failures
+    assert!(
+        failures.is_empty(),
+        "{} of {SCENES} scenes fail (seeds listed):\n{}",
+        failures.len(),
+        failures
+            .iter()
+            .take(40)
+            .cloned()
+            .collect::<Vec<_>>()
+            .join("\n")
+    );
 }
 
 /// Runs the scenes; panics on a bound the code guarantees, returns the
