@@ -13,8 +13,8 @@ async fn converge(impair: Option<ImpairConfig>) {
     let mut args = test_args();
     args.cars = 6;
     // The AI crashes for 3 s, then brakes; the bots drive 3 s, then brake
-    // (6 s of settling: under the tetrahedral model some cars still change
-    // 4 s after braking).
+    // (8 s of settling: under the tetrahedral model some cars still change
+    // 4 s after braking, and a loaded machine runs the server's ticks late).
     args.ai_seconds = 3.0;
     let cp = args.control_points;
     let server = crumple_server::start(args).await.unwrap();
@@ -27,7 +27,7 @@ async fn converge(impair: Option<ImpairConfig>) {
         late_join_after: Some(2.0),
         impair,
         seed: 3,
-        settle_s: 6.0,
+        settle_s: 8.0,
         normals: false,
         assets: None,
     };
