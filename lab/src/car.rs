@@ -37,17 +37,7 @@ pub const CACHE_DIR: &str = ".cache/cars";
 pub const REFERENCE_CAR: &str = "vehicles/cordo_wrc/cordo_wrc.obj";
 
 /// The nine Trigger Rally cars (`vehicles/<name>/<name>.vehicle`).
-pub const TRIGGER_CARS: [&str; 9] = [
-    "cordo_kitcar",
-    "cordo_super500",
-    "cordo_wrc",
-    "evo_kitcar",
-    "evo_super500",
-    "evo_wrc",
-    "fox_kitcar",
-    "fox_super500",
-    "fox_wrc",
-];
+pub const TRIGGER_CARS: [&str; 9] = crumple_shared::asset::TRIGGER_RALLY_CARS;
 
 /// The cache folder: `$CRUMPLE_CARS_DIR`, else `<workspace>/.cache/cars`.
 pub fn cache_dir() -> PathBuf {

@@ -36,7 +36,7 @@ pub mod chart;
 pub mod crush;
 pub mod crush_search;
 pub mod error;
-pub mod fit;
+pub use crumple_shared::fit;
 pub mod fleet;
 pub mod lod;
 pub mod mass_spring;

@@ -23,6 +23,7 @@ pub mod auth;
 pub mod codec;
 pub mod control;
 pub mod digest;
+pub mod fit;
 pub mod mesh;
 pub mod quant;
 pub mod rng;

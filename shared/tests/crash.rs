@@ -102,24 +102,6 @@ fn max_disp(r: &CrashReport) -> f32 {
         .fold(0.0, f32::max)
 }
 
-/// Least-squares `V = b0 + b1 C` with R².
-fn campbell(points: &[(f64, f64)]) -> Option<(f64, f64, f64)> {
-    let n = points.len() as f64;
-    if points.len() < 2 {
-        return None;
-    }
-    let mx = points.iter().map(|p| p.0).sum::<f64>() / n;
-    let my = points.iter().map(|p| p.1).sum::<f64>() / n;
-    let sxx: f64 = points.iter().map(|p| (p.0 - mx).powi(2)).sum();
-    let sxy: f64 = points.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum();
-    let syy: f64 = points.iter().map(|p| (p.1 - my).powi(2)).sum();
-    if sxx <= 0.0 || syy <= 0.0 {
-        return None;
-    }
-    let b1 = sxy / sxx;
-    Some((my - b1 * mx, b1, sxy * sxy / (sxx * syy)))
-}
-
 /// Runs the table's speeds on one car and returns every target it misses.
 fn misses(name: &str) -> Vec<String> {
     let t = TARGETS.iter().find(|t| t.car == name).unwrap();
@@ -167,8 +149,8 @@ fn misses(name: &str) -> Vec<String> {
         .iter()
         .map(|&(v, c)| (f64::from(c), f64::from(v)))
         .collect();
-    match campbell(&pts) {
-        Some((b0, b1, r2)) => {
+    match crumple_shared::fit::line(&pts) {
+        Some(crumple_shared::fit::LineFit { b0, b1, r2 }) => {
             check(
                 r2 >= MIN_R2 && (B0_KMH.0..=B0_KMH.1).contains(&b0),
                 format!("Campbell b0 {b0:.1} km/h, b1 {b1:.1} km/h/m, R² {r2:.3}"),

@@ -53,10 +53,7 @@ pub struct Guess {
 
 /// Extent of `positions` along each source axis.
 pub fn extents(positions: &[Vec3]) -> Vec3 {
-    let (lo, hi) = positions.iter().fold(
-        (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)),
-        |(lo, hi), p| (lo.min(*p), hi.max(*p)),
-    );
+    let (lo, hi) = crate::mesh::bounds(positions);
     (hi - lo).max(Vec3::ZERO)
 }
 

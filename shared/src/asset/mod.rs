@@ -34,6 +34,7 @@ use std::path::{Path, PathBuf};
 pub use axis::{Axis, Frame};
 pub use description::{CarDescription, Scale};
 pub use error::AssetError;
+pub use vehicle::TRIGGER_RALLY_CARS;
 pub use zone::{Region, Zone, ZoneSet, ZoneSpec};
 
 use glam::Vec3;
@@ -283,18 +284,7 @@ fn convert(
         .iter()
         .map(|&p| frame.to_car(p) * factor)
         .collect();
-    if positions.iter().all(|p| p.is_finite()) {
-        let (lo, hi) = positions.iter().fold(
-            (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)),
-            |(lo, hi), p| (lo.min(*p), hi.max(*p)),
-        );
-        let centre = (lo + hi) * 0.5;
-        if centre.is_finite() {
-            for p in &mut positions {
-                *p -= centre;
-            }
-        }
-    }
+    crate::mesh::recentre(&mut positions);
     let mesh =
         RenderMesh::new(positions, raw.triangles, limits).map_err(|source| AssetError::Mesh {
             path: path.to_path_buf(),

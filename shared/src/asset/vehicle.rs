@@ -13,6 +13,20 @@ use std::path::{Path, PathBuf};
 use super::axis::{Axis, Frame};
 use super::AssetError;
 
+/// The nine cars of Trigger Rally's data (`vehicles/<name>/<name>.vehicle`
+/// in the cache `scripts/fetch-cars.sh` fills), the project's real cars.
+pub const TRIGGER_RALLY_CARS: [&str; 9] = [
+    "cordo_kitcar",
+    "cordo_super500",
+    "cordo_wrc",
+    "evo_kitcar",
+    "evo_super500",
+    "evo_wrc",
+    "fox_kitcar",
+    "fox_super500",
+    "fox_wrc",
+];
+
 /// What a `.vehicle` file says about the body.
 #[derive(Clone, Debug, PartialEq)]
 pub struct VehicleFile {

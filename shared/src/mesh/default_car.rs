@@ -74,7 +74,7 @@ pub fn default_car() -> RenderMesh {
             Vec3::new(x, WHEEL_RADIUS, z),
         );
     }
-    recentre(&mut positions);
+    super::recentre(&mut positions);
     RenderMesh::from_valid(positions, triangles)
 }
 
@@ -204,17 +204,5 @@ fn wheel(positions: &mut Vec<Vec3>, triangles: &mut Vec<[u32; 3]>, c: Vec3) {
     for m in 0..WHEEL_SEGMENTS {
         triangles.push([inner, at(0, m + 1), at(0, m)]);
         triangles.push([outer, at(last, m), at(last, m + 1)]);
-    }
-}
-
-/// Moves the bounding-box centre to the origin.
-fn recentre(positions: &mut [Vec3]) {
-    let (lo, hi) = positions.iter().fold(
-        (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)),
-        |(lo, hi), p| (lo.min(*p), hi.max(*p)),
-    );
-    let centre = (lo + hi) * 0.5;
-    for p in positions {
-        *p -= centre;
     }
 }

@@ -240,17 +240,8 @@ pub(super) fn finish(
             *p = Vec3::new(p.x, p.z, -p.y);
         }
     }
-    if opts.recentre && positions.iter().all(|p| p.is_finite()) {
-        let (lo, hi) = positions.iter().fold(
-            (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)),
-            |(lo, hi), p| (lo.min(*p), hi.max(*p)),
-        );
-        let centre = (lo + hi) * 0.5;
-        if centre.is_finite() {
-            for p in &mut positions {
-                *p -= centre;
-            }
-        }
+    if opts.recentre {
+        super::recentre(&mut positions);
     }
     RenderMesh::new(positions, triangles, &opts.limits)
 }

@@ -12,6 +12,7 @@
 //! - [`RenderMesh::subdivided`] and [`RenderMesh::subdivided_to`] refine a
 //!   mesh (for the 900,000-vertex skinning benchmark).
 
+mod bounds;
 mod default_car;
 mod error;
 mod load;
@@ -22,6 +23,7 @@ mod render_mesh;
 mod subdivide;
 pub mod validate;
 
+pub use bounds::{bounds, recentre};
 pub use default_car::{default_car, DEFAULT_CAR_MASS_KG};
 pub use error::{Degeneracy, MeshError};
 pub use load::{load_mesh, load_mesh_raw, LoadOptions, MeshPart, MeshParts, RawMesh, UpAxis};

@@ -153,10 +153,7 @@ pub(super) fn project_points(
             (now, before, aabb.mins, aabb.maxs)
         })
         .collect();
-    let (lo, hi) = deform.positions().iter().fold(
-        (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)),
-        |(lo, hi), p| (lo.min(*p), hi.max(*p)),
-    );
+    let (lo, hi) = crate::mesh::bounds(deform.positions());
     if local_targets
         .iter()
         .all(|(_, _, min, max)| min.cmpgt(hi).any() || max.cmplt(lo).any())

@@ -215,27 +215,25 @@ impl World {
                 aabb.maxs.max(aabb.maxs + sweep) + grow,
             );
             out[i].ground = swept.mins.y < GROUND_MARGIN_M;
-            let found: Vec<u128> = if self.queries_stale {
-                self.physics
-                    .colliders
-                    .iter()
-                    .filter(|(_, c)| overlaps_aabb(c.compute_aabb(), swept))
-                    .map(|(_, c)| c.user_data)
-                    .collect()
-            } else {
-                query
-                    .intersect_aabb_conservative(swept)
-                    .map(|(_, c)| c.user_data)
-                    .collect()
-            };
-            for data in found {
+            let add = |c: &mut Candidates, data: u128| {
                 let index = (data & u128::from(u64::MAX)) as usize;
                 if data >> 64 == KIND_OBSTACLE >> 64 {
                     if overlaps(self.obstacle_aabbs[index], swept) {
-                        out[i].obstacles.push(index);
+                        c.obstacles.push(index);
                     }
                 } else if data >> 64 == KIND_CAR >> 64 && index != i {
-                    out[i].cars.push(index);
+                    c.cars.push(index);
+                }
+            };
+            if self.queries_stale {
+                for (_, c) in self.physics.colliders.iter() {
+                    if overlaps_aabb(c.compute_aabb(), swept) {
+                        add(&mut out[i], c.user_data);
+                    }
+                }
+            } else {
+                for (_, c) in query.intersect_aabb_conservative(swept) {
+                    add(&mut out[i], c.user_data);
                 }
             }
             out[i].obstacles.sort_unstable();

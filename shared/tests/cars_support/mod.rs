@@ -33,17 +33,7 @@ pub(crate) fn cache_dir() -> PathBuf {
 }
 
 /// The nine Trigger Rally cars.
-pub(crate) const TRIGGER_CARS: [&str; 9] = [
-    "cordo_kitcar",
-    "cordo_super500",
-    "cordo_wrc",
-    "evo_kitcar",
-    "evo_super500",
-    "evo_wrc",
-    "fox_kitcar",
-    "fox_super500",
-    "fox_wrc",
-];
+pub(crate) const TRIGGER_CARS: [&str; 9] = crumple_shared::asset::TRIGGER_RALLY_CARS;
 
 /// The embedded default car.
 pub(crate) fn default() -> TestCar {

@@ -1,4 +1,5 @@
-//! Least-squares line fit.
+//! Least-squares line fit (Campbell's speed-crush line V = b0 + b1·C for
+//! the crash tests and the lab).
 
 /// `y = b0 + b1 x` with its coefficient of determination.
 #[derive(Clone, Copy, Debug, PartialEq)]
