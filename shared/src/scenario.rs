@@ -161,15 +161,40 @@ pub fn crash_world(model: Arc<CarModel>, cfg: &CrashConfig) -> Result<(World, Ca
             height: 3.0,
         },
     })?;
-    let car = world.spawn_car(
+    let car = spawn_at_origin(&mut world, model, 0.0, cfg)?;
+    Ok((world, car))
+}
+
+/// Spawns the scene's car at the origin with heading `yaw`, at the impact
+/// speed.
+fn spawn_at_origin(
+    world: &mut World,
+    model: Arc<CarModel>,
+    yaw: f32,
+    cfg: &CrashConfig,
+) -> Result<CarId, WorldError> {
+    world.spawn_car(
         model,
         Spawn {
             position: Vec3::ZERO,
-            yaw: 0.0,
+            yaw,
             speed_m_s: cfg.speed_kmh / 3.6,
         },
-    )?;
-    Ok((world, car))
+    )
+}
+
+/// A one-car scene: the impact phase, then settling; the car's report.
+fn impact_and_settle(
+    world: World,
+    car: CarId,
+    step: &mut Stepper<'_>,
+    how: Impact,
+    cfg: &CrashConfig,
+) -> Result<CrashReport, WorldError> {
+    let mut scene = Scene::new(world, &[car])?;
+    scene.impact(step, how)?;
+    scene.settle(step)?;
+    scene.report(0, cfg)
 }
 
 /// Takes one tick of a world with the given inputs (normally `World::step`).
@@ -539,18 +564,8 @@ pub fn run_wall_slide(
         half_extents: Vec3::new(0.5 * travel + 2.0 * hi.x, 1.5, 0.5),
         yaw: 0.0,
     })?;
-    let car = world.spawn_car(
-        model,
-        Spawn {
-            position: Vec3::ZERO,
-            yaw,
-            speed_m_s: cfg.speed_kmh / 3.6,
-        },
-    )?;
-    let mut scene = Scene::new(world, &[car])?;
-    scene.impact(step, Impact::For(2.0))?;
-    scene.settle(step)?;
-    let run = scene.report(0, cfg)?;
+    let car = spawn_at_origin(&mut world, model, yaw, cfg)?;
+    let run = impact_and_settle(world, car, step, Impact::For(2.0), cfg)?;
     // The left side: points in the left quarter of the width; inward is +Z.
     let order = sorted_by(&run.rest_points, |p| p.z);
     let quarter = (order.len() / 4).max(1);
@@ -648,18 +663,8 @@ pub fn run_rollover_on(
         half_extents: Vec3::new(0.5 * far + 2.0 * (hi.x - lo.x), 0.5 * ramp.apron_m, far),
         yaw: 0.0,
     })?;
-    let car = world.spawn_car(
-        model,
-        Spawn {
-            position: Vec3::ZERO,
-            yaw: 0.0,
-            speed_m_s: cfg.speed_kmh / 3.6,
-        },
-    )?;
-    let mut scene = Scene::new(world, &[car])?;
-    scene.impact(step, Impact::For(4.0))?;
-    scene.settle(step)?;
-    let run = scene.report(0, cfg)?;
+    let car = spawn_at_origin(&mut world, model, 0.0, cfg)?;
+    let run = impact_and_settle(world, car, step, Impact::For(4.0), cfg)?;
     let order = sorted_by(&run.rest_points, |p| p.y);
     let quarter = (order.len() / 4).max(1);
     let roof = &order[order.len() - quarter..];
