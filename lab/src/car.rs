@@ -21,7 +21,7 @@ use crate::{LabError, RunOptions};
 /// A loaded car and where it came from.
 #[derive(Clone, Debug)]
 pub struct Car {
-    /// The render mesh in our frame, metres, centred.
+    /// The render mesh in our frame, metres, origin at the assumed centre of mass.
     pub mesh: RenderMesh,
     /// Short name for charts and tables.
     pub name: String,

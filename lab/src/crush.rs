@@ -80,14 +80,6 @@ pub struct Curve {
     pub fit: Option<LineFit>,
 }
 
-/// Largest permanent displacement of a control point, m.
-pub fn max_disp(r: &CrashReport) -> f32 {
-    r.damage
-        .iter()
-        .map(|q| q.to_metres().length())
-        .fold(0.0, f32::max)
-}
-
 impl Curve {
     fn at(&self, kmh: f32) -> Option<&CrashReport> {
         self.runs.iter().find(|(v, _)| *v == kmh).map(|(_, r)| r)
@@ -100,7 +92,7 @@ impl Curve {
 
     /// Largest permanent point displacement at a speed, m.
     pub fn max_disp_at(&self, kmh: f32) -> Option<f32> {
-        self.at(kmh).map(max_disp)
+        self.at(kmh).map(|r| r.max_displacement_m)
     }
 
     /// Whether crush strictly increases over the sweep's speeds in 10..=100.
@@ -412,7 +404,7 @@ pub fn run(opts: &RunOptions) -> Result<Value, LabError> {
                 f(f64::from(r.front_displacement_m)),
                 f(f64::from(r.rear_displacement_m)),
                 f(f64::from(r.peak_decel_g)),
-                f(f64::from(max_disp(r))),
+                f(f64::from(r.max_displacement_m)),
                 r.clamped_points.to_string(),
                 f(f64::from(r.max_roll_pitch_deg)),
                 f(f64::from(r.max_energy_ratio)),

@@ -101,6 +101,10 @@ pub struct CrashReport {
     /// the car's up axis and the vertical, which bounds both roll and pitch
     /// (and reads 180 for a car on its roof).
     pub max_roll_pitch_deg: f32,
+    /// Largest permanent displacement of any control point at the end, m,
+    /// from the simulated positions (the damage stream rounds to a quantum
+    /// of about 1 mm per axis, so `damage` cannot resolve a millimetre).
+    pub max_displacement_m: f32,
     /// Control points at the deviation clamp at the end (within 1 mm of
     /// their bound).
     pub clamped_points: u32,
@@ -422,6 +426,9 @@ impl Scene {
         let clamped_points = (0..d.len())
             .filter(|&i| d.positions()[i].distance(d.rest()[i]) >= d.max_deviation(i) - CLAMP_TOL_M)
             .count() as u32;
+        let max_displacement_m = (0..d.len())
+            .map(|i| d.positions()[i].distance(d.rest()[i]))
+            .fold(0.0, f32::max);
         let ratio = |a: f32, b: f32| if b > 0.0 { a / b } else { 0.0 };
         Ok(CrashReport {
             speed_kmh: cfg.speed_kmh,
@@ -435,6 +442,7 @@ impl Scene {
             peak_decel_g: t.peak_decel_g,
             state_digest: damage.digest(),
             max_roll_pitch_deg: t.max_tilt_deg,
+            max_displacement_m,
             clamped_points,
             max_energy_ratio: ratio(t.max_energy_j, t.start_kinetic_j),
             rebound_speed_ratio: t.impact_speed.map_or(0.0, |v| ratio(t.max_speed_after, v)),

@@ -46,7 +46,17 @@ fn example_description_loads_in_the_car_frame() {
     assert!((size.x - 4.8).abs() < 1e-4, "{size}");
     assert!((size.z - 2.0 * 4.8 / 4.8).abs() < 1e-3, "{size}");
     assert!((size.y - 1.9).abs() < 1e-3, "{size}");
-    assert!((lo + hi).length() < 1e-4, "centred: {lo} {hi}");
+    // The origin is the assumed centre of mass: centred in length and
+    // width, CENTRE_OF_MASS_HEIGHT of the height above the bottom.
+    let h = crumple_shared::mesh::CENTRE_OF_MASS_HEIGHT;
+    assert!(
+        (lo.x + hi.x).abs() < 1e-4 && (lo.z + hi.z).abs() < 1e-4,
+        "centred: {lo} {hi}"
+    );
+    assert!(
+        (-lo.y / (hi.y - lo.y) - h).abs() < 1e-4,
+        "origin height: {lo} {hi}"
+    );
     // The front bumper (an OBJ object) is at the front (+X): the -Y forward
     // axis was honoured.
     let front: Vec<Vec3> = (0..car.mesh.positions.len())

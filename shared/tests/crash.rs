@@ -95,13 +95,6 @@ fn crash(car: &TestCar, speed_kmh: f32) -> CrashReport {
     .unwrap_or_else(|e| panic!("{} at {speed_kmh} km/h: {e}", car.name))
 }
 
-fn max_disp(r: &CrashReport) -> f32 {
-    r.damage
-        .iter()
-        .map(|q| q.to_metres().length())
-        .fold(0.0, f32::max)
-}
-
 /// Runs the table's speeds on one car and returns every target it misses.
 fn misses(name: &str) -> Vec<String> {
     let t = TARGETS.iter().find(|t| t.car == name).unwrap();
@@ -118,7 +111,7 @@ fn misses(name: &str) -> Vec<String> {
             out.push(what);
         }
     };
-    let d5 = max_disp(at(5.0));
+    let d5 = at(5.0).max_displacement_m;
     check(
         d5 <= t.max_disp_5_m,
         format!(
@@ -193,16 +186,18 @@ fn misses(name: &str) -> Vec<String> {
 }
 
 /// Targets that the model still misses on some cars (issue 7 stays open for
-/// them): the body pitches past 45° after a head-on wall impact at
-/// 56-100 km/h (the Fox WRC ends on its roof at 56 km/h), and the Cordo keeps
-/// 1.4 mm at 5 km/h. [`assert_targets`] enforces every other target on every
+/// them): the Cordo bodies keep 1.3 mm at 5 km/h (a front-bottom point). [`assert_targets`] enforces every other target on every
 /// car; the `*_meets_every_target` tests (run with `--ignored`) enforce all.
-const OPEN_TARGETS: [&str; 2] = ["roll/pitch", "5 km/h permanent displacement"];
+const OPEN_TARGETS: [(&str, &str); 1] = [("cordo_", "5 km/h permanent displacement")];
 
 fn assert_targets(name: &str) {
     let m: Vec<String> = misses(name)
         .into_iter()
-        .filter(|m| !OPEN_TARGETS.iter().any(|open| m.contains(open)))
+        .filter(|m| {
+            !OPEN_TARGETS
+                .iter()
+                .any(|(car, open)| name.starts_with(car) && m.contains(open))
+        })
         .collect();
     assert!(
         m.is_empty(),
@@ -237,7 +232,7 @@ macro_rules! car_every_target {
     ($($test:ident => $car:literal),* $(,)?) => {
         $(
             #[test]
-            #[ignore = "issue 7 open: pitch past 45° at 56-100 km/h, Cordo 1.4 mm at 5 km/h"]
+            #[ignore = "issue 7 open: the Cordo keeps 1.3 mm at 5 km/h"]
             fn $test() {
                 assert_every_target($car);
             }
@@ -247,8 +242,6 @@ macro_rules! car_every_target {
 
 car_every_target! {
     cordo_wrc_meets_every_target => "cordo_wrc",
-    evo_wrc_meets_every_target => "evo_wrc",
-    fox_wrc_meets_every_target => "fox_wrc",
 }
 
 car_targets! {

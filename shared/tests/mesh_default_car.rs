@@ -65,8 +65,15 @@ fn mesh_default_car_size_and_counts() {
             "{size} vs 4.2 x 1.4 x 1.8"
         );
     }
+    // The origin is the assumed centre of mass: centred in length and
+    // width, CENTRE_OF_MASS_HEIGHT of the height above the bottom.
     let centre = (lo + hi) * 0.5;
-    assert!(centre.length() < 1e-4, "centre {centre}");
+    assert!(
+        centre.x.abs() < 1e-4 && centre.z.abs() < 1e-4,
+        "centre {centre}"
+    );
+    let h = crumple_shared::mesh::CENTRE_OF_MASS_HEIGHT;
+    assert!((-lo.y / (hi.y - lo.y) - h).abs() < 1e-4, "origin {lo} {hi}");
     assert_eq!(DEFAULT_CAR_MASS_KG, 1270.0);
 }
 

@@ -50,27 +50,10 @@ fn every_car() -> Vec<(String, RenderMesh, f32)> {
         .collect()
 }
 
-/// The Fox bodies still pitch over their nose at 56 km/h (issue 7 open; the
-/// body's centre of mass sits at its bounding box's centre):
-/// `the_fox_neither_rises_nor_tips_over` (run with `--ignored`) holds them.
-const PITCHES_OVER: &str = "fox_";
-
 #[test]
 fn a_dented_car_neither_rises_nor_tips_over() {
     for (name, mesh, mass_kg) in every_car() {
-        if !name.starts_with(PITCHES_OVER) {
-            rises_or_tips(&name, &mesh, mass_kg);
-        }
-    }
-}
-
-#[test]
-#[ignore = "issue 7 open: the Fox pitches over its nose at 56 km/h (173 degrees)"]
-fn the_fox_neither_rises_nor_tips_over() {
-    for (name, mesh, mass_kg) in every_car() {
-        if name.starts_with(PITCHES_OVER) {
-            rises_or_tips(&name, &mesh, mass_kg);
-        }
+        rises_or_tips(&name, &mesh, mass_kg);
     }
 }
 

@@ -12,7 +12,8 @@
 //!
 //! Every source frame is mapped to the car frame (+X forward, +Y up, +Z
 //! right) by a proper rotation ([`axis`]), then scaled to metres and
-//! recentred on its bounding-box centre, then validated like every
+//! moved so its origin is the assumed centre of mass
+//! ([`crate::mesh::to_car_origin`]), then validated like every
 //! [`RenderMesh`]. [`Overrides`] (the `--up`, `--forward`, `--length-m`,
 //! `--scale`, `--mass-kg`, `--control-points` flags) replace what the file
 //! says or what was guessed.
@@ -99,7 +100,7 @@ pub struct CarAsset {
     /// Asset id: clients look the mesh up by this name.
     pub name: String,
     /// The render mesh: car frame (+X forward, +Y up, +Z right), metres,
-    /// centred on its bounding box.
+    /// origin at the assumed centre of mass ([`crate::mesh::to_car_origin`]).
     pub mesh: RenderMesh,
     /// The mesh part of each vertex (for zones by part name).
     pub parts: MeshParts,
@@ -259,7 +260,8 @@ fn read_mesh(path: &Path, limits: &MeshLimits) -> Result<RawMesh, AssetError> {
     })
 }
 
-/// Rotates into the car frame, scales to metres, recentres, validates.
+/// Rotates into the car frame, scales to metres, puts the origin at the
+/// assumed centre of mass ([`crate::mesh::to_car_origin`]), validates.
 fn convert(
     raw: RawMesh,
     frame: Frame,
@@ -284,7 +286,7 @@ fn convert(
         .iter()
         .map(|&p| frame.to_car(p) * factor)
         .collect();
-    crate::mesh::recentre(&mut positions);
+    crate::mesh::to_car_origin(&mut positions);
     let mesh =
         RenderMesh::new(positions, raw.triangles, limits).map_err(|source| AssetError::Mesh {
             path: path.to_path_buf(),

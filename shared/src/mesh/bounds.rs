@@ -14,14 +14,20 @@ pub fn bounds(points: &[Vec3]) -> (Vec3, Vec3) {
 /// Moves the bounding-box centre of `positions` to the origin; non-finite
 /// input is left as it is (validation reports it).
 pub fn recentre(positions: &mut [Vec3]) {
+    move_origin(positions, |lo, hi| (lo + hi) * 0.5);
+}
+
+/// Translates `positions` so that `origin(min, max)` of their bounds becomes
+/// the origin; non-finite input is left as it is (validation reports it).
+pub(super) fn move_origin(positions: &mut [Vec3], origin: impl Fn(Vec3, Vec3) -> Vec3) {
     if !positions.iter().all(|p| p.is_finite()) {
         return;
     }
     let (lo, hi) = bounds(positions);
-    let centre = (lo + hi) * 0.5;
-    if centre.is_finite() {
+    let o = origin(lo, hi);
+    if o.is_finite() {
         for p in positions {
-            *p -= centre;
+            *p -= o;
         }
     }
 }

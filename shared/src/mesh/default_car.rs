@@ -74,7 +74,7 @@ pub fn default_car() -> RenderMesh {
             Vec3::new(x, WHEEL_RADIUS, z),
         );
     }
-    super::recentre(&mut positions);
+    super::to_car_origin(&mut positions);
     RenderMesh::from_valid(positions, triangles)
 }
 

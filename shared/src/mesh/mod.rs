@@ -19,6 +19,7 @@ mod load;
 mod load_gltf;
 mod load_obj;
 pub mod normals;
+mod origin;
 mod render_mesh;
 mod subdivide;
 pub mod validate;
@@ -29,6 +30,7 @@ pub use error::{Degeneracy, MeshError};
 pub use load::{load_mesh, load_mesh_raw, LoadOptions, MeshPart, MeshParts, RawMesh, UpAxis};
 pub use load_gltf::load_gltf_bytes;
 pub use load_obj::load_obj_bytes;
+pub use origin::{to_car_origin, CENTRE_OF_MASS_HEIGHT};
 pub use render_mesh::RenderMesh;
 
 /// Limits on what a mesh may hold (configurable: a server must not load a

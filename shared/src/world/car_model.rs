@@ -175,7 +175,7 @@ mod tests {
 
     /// Golden: the embedded car's mesh digest. It changes only when
     /// `default_car()` changes on purpose (and every client's copy with it).
-    const DEFAULT_CAR_MESH_DIGEST: &str = "a427e963f7881e47";
+    const DEFAULT_CAR_MESH_DIGEST: &str = "81306fddce2feafe";
 
     #[test]
     fn default_car_mesh_digest_is_pinned() {

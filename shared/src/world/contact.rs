@@ -46,9 +46,6 @@ pub(super) struct Target<'a> {
     pub(super) ground: bool,
 }
 
-/// Fastest the bottoming impulse pushes a body out of an obstacle, m/s.
-const MAX_PUSH_OUT_M_S: f32 = 1.0;
-
 /// Depth below which a leftover penetration is ignored, m.
 const SLOP_M: f32 = 0.002;
 
@@ -276,14 +273,15 @@ pub(super) fn project_points(
     touching
 }
 
-/// After the deviation clamp: for points still inside a target by more than
-/// the slop, stop the body's approach there with a rigid impulse (and push it
-/// out over the next substep).
+/// After the deviation clamp: a point still inside a target by more than the
+/// slop is crushed solid, so the body itself must stop there. Its approach
+/// velocity at the point is removed with a rigid impulse, and the body is
+/// moved out by the depth (a position correction, which adds no velocity: a
+/// deep penetration cannot launch the car).
 pub(super) fn resolve_bottoming(
     deform: &Deformable,
     motion: &mut Motion,
     targets: &[&Target<'_>],
-    h: f32,
     reactions: &mut Vec<Reaction>,
 ) {
     for i in 0..deform.len() {
@@ -299,14 +297,13 @@ pub(super) fn resolve_bottoming(
                 continue;
             }
             let n = out / depth;
+            let w = motion.inv_effective_mass(n, world);
+            motion.apply_displacement(n * ((depth - SLOP_M) / w), world);
             let vn = motion.velocity_at(world).dot(n);
-            // Push out at a fifth of the depth per substep, but never faster
-            // than MAX_PUSH_OUT_M_S: a deep penetration must not launch the car.
-            let target_vn = (0.2 * depth / h).min(MAX_PUSH_OUT_M_S);
-            if vn >= target_vn {
+            if vn >= 0.0 {
                 continue;
             }
-            let j = n * ((target_vn - vn) / motion.inv_effective_mass(n, world));
+            let j = n * (-vn / w);
             motion.apply_impulse(j, world);
             if let Some(car) = t.car {
                 reactions.push(Reaction {

@@ -40,6 +40,16 @@ impl Motion {
         self.ang += self.inv_inertia_mul((at - self.pos).cross(impulse));
     }
 
+    /// Moves the body as a positional impulse `p` (kg·m) at the world point
+    /// `at` would (XPBD's rigid-body position correction): the pose changes,
+    /// the velocities do not, so a correction never launches the body.
+    pub(super) fn apply_displacement(&mut self, p: Vec3, at: Vec3) {
+        let turn = self.inv_inertia_mul((at - self.pos).cross(p));
+        self.pos += p * self.inv_mass;
+        let dq = Quat::from_xyzw(turn.x, turn.y, turn.z, 0.0) * self.rot;
+        self.rot = (self.rot + dq * 0.5).normalize();
+    }
+
     /// Velocity of the world point `at` as part of the rigid body.
     pub(super) fn velocity_at(&self, at: Vec3) -> Vec3 {
         self.lin + self.ang.cross(at - self.pos)

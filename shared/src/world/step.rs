@@ -52,14 +52,15 @@ impl World {
     /// Phases, in order:
     /// 1. inputs: sanitise and store each named car's input (others keep
     ///    theirs); wake cars asked to move;
-    /// 2. wheels: ray-cast suspension, drive, brake and steer for cars whose
-    ///    body is awake;
-    /// 3. broad phase: per awake car, obstacles, cars and the ground in its
+    /// 2. broad phase: per awake car, obstacles, cars and the ground in its
     ///    swept box (by a linear scan while colliders added since the last
     ///    step are not yet in rapier's query tree);
-    /// 4. islands: cars that may touch each other are solved together;
-    /// 5. deformation: substeps of predict, solve, contacts, finish and
+    /// 3. islands: cars that may touch each other are solved together;
+    /// 4. deformation: substeps of predict, solve, contacts, finish and
     ///    bottoming per island, coupled to the car bodies;
+    /// 5. wheels: ray-cast suspension, drive, brake and steer for cars whose
+    ///    body is awake, after the contacts' impulses (so that brakes and
+    ///    tyre friction hold a resting contact's steady push);
     /// 6. rigid bodies: one rapier step;
     /// 7. hulls: rebuild collision hulls that the points have left;
     /// 8. damage: quantise, record changes, put settled cars to sleep.
@@ -77,7 +78,21 @@ impl World {
             }
         }
 
-        // 2. wheels
+        // 2. broad phase
+        let candidates = self.broad_phase(dt);
+
+        // 3. islands
+        let islands = self.islands(&candidates);
+
+        // 4. deformation
+        for island in &islands {
+            self.solve_island(island, &candidates, &mut stats);
+        }
+
+        // 5. wheels: after the contact impulses, so that the brakes and the
+        // tyres' side friction see every push of this tick (before them, a
+        // resting contact's steady push left a creep of one tick's push per
+        // tick that the brakes never caught up with).
         for car in &mut self.cars {
             if self.physics.bodies[car.body].is_sleeping() {
                 continue;
@@ -104,17 +119,6 @@ impl World {
                 QueryFilter::exclude_dynamic().exclude_rigid_body(car.body),
             );
             car.vehicle.update_vehicle(dt, q);
-        }
-
-        // 3. broad phase
-        let candidates = self.broad_phase(dt);
-
-        // 4. islands
-        let islands = self.islands(&candidates);
-
-        // 5. deformation
-        for island in &islands {
-            self.solve_island(island, &candidates, &mut stats);
         }
 
         // 6. rigid bodies (this also refreshes the query tree)
@@ -206,7 +210,18 @@ impl World {
             if rb.is_sleeping() {
                 continue;
             }
-            let aabb = self.physics.colliders[car.collider].compute_aabb();
+            // The hull never goes below the undamaged floor, but a dent's
+            // points may: the box covers both, so the ground is a candidate
+            // as soon as any point could reach it.
+            let hull = self.physics.colliders[car.collider].compute_aabb();
+            let pose = rb.position();
+            let (lo, hi) = car
+                .deform
+                .positions()
+                .iter()
+                .map(|p| pose.transform_point(*p))
+                .fold((hull.mins, hull.maxs), |(lo, hi), p| (lo.min(p), hi.max(p)));
+            let aabb = Aabb::new(lo, hi);
             let sweep = rb.linvel() * dt;
             let spin = rb.angvel().length() * dt * car.model.half_extents().length();
             let grow = Vec3::splat(QUERY_MARGIN_M + spin);
@@ -401,7 +416,7 @@ impl World {
                 );
                 let clamped = deform.finish(h, &sim);
                 if clamped {
-                    contact::resolve_bottoming(deform, &mut motions[k], &all, h, &mut reactions);
+                    contact::resolve_bottoming(deform, &mut motions[k], &all, &mut reactions);
                 }
                 for r in reactions.drain(..) {
                     motions[r.car].apply_impulse(r.impulse, r.at);

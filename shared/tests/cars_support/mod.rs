@@ -16,7 +16,7 @@ use crumple_shared::mesh::{default_car, RenderMesh, DEFAULT_CAR_MASS_KG};
 pub(crate) struct TestCar {
     /// `default` or the Trigger Rally folder name.
     pub(crate) name: String,
-    /// The render mesh in our frame, metres, centred.
+    /// The render mesh in our frame, metres, origin at the assumed centre of mass.
     pub(crate) mesh: RenderMesh,
     /// Mass, kg.
     pub(crate) mass_kg: f32,
