@@ -606,6 +606,9 @@ pub struct RolloverReport {
 /// The ramp of the rollover scene: a staircase of rigid boxes under the
 /// car's left wheels, rising from the apron to `height_m` over `length_m`
 /// and ending abruptly, standing on a rigid apron that covers the floor.
+/// The default rises 1 m over 5 m (11°): at 80 km/h it throws the default
+/// car into a full roll (over 10 m, 5.7°, the car tilts 80° and lands on
+/// its wheels).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Ramp {
     /// Height of the top above the apron, m.
@@ -625,7 +628,7 @@ impl Default for Ramp {
     fn default() -> Self {
         Self {
             height_m: 1.0,
-            length_m: 10.0,
+            length_m: 5.0,
             steps: 30,
             apron_m: 0.08,
         }
