@@ -1,6 +1,8 @@
 # The server plus a bot swarm against it. From the repository root:
 #   docker compose -f docker/compose.yaml up --build
-# The swarm's JSON report lands in the `reports` volume (/reports/bots.json).
+# The swarm's JSON report lands in the `reports` volume (/reports/bots.json);
+# the image creates /reports owned by its user (uid 10001), so the named
+# volume starts out writable by the bots.
 name: crumple
 
 services:
@@ -15,6 +17,10 @@ services:
       CRUMPLE_TICK_HZ: "60"
       CRUMPLE_CONTROL_POINTS: "60"
       CRUMPLE_LOG: info
+      # A demo swarm on a private network: open (no token secret). Give a
+      # real deployment CRUMPLE_TOKEN_SECRET_FILE instead.
+      CRUMPLE_OPEN: "true"
+      CRUMPLE_DUPLICATE_SUBJECT: allow
     ports:
       - "4433:4433/udp"
     volumes:

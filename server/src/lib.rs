@@ -8,15 +8,23 @@
 //! What it does not do: no simulation or wire format of its own (those live
 //! in `crumple-shared`), no persistence yet, no matchmaking.
 
+pub mod admission;
+pub mod agones;
 pub mod arena;
 pub mod cars;
 pub mod limits;
+pub mod logging;
+pub mod metrics;
 pub mod net;
+pub mod ratelog;
 pub mod server;
 pub mod stopped;
 
 pub use config::ServerArgs;
-pub use server::{start, start_with_limits, RefCar, Reference, ServerError, ServerHandle};
+pub use server::{
+    start, start_with_limits, Bookkeeping, CloseCounts, RefCar, Reference, ServerError,
+    ServerHandle,
+};
 pub use stopped::{Stopped, StoppedCar};
 pub mod config;
 pub mod tls;

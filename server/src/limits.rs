@@ -20,10 +20,9 @@ pub struct Limits {
     pub datagram_burst: f64,
     /// Bytes queued for a client's stream before it counts as too slow.
     pub max_stream_backlog: usize,
-    /// Time allowed for the TLS handshake.
-    pub handshake_timeout: Duration,
-    /// Time allowed between the handshake and the client's stream opening.
-    pub hello_timeout: Duration,
+    /// Time from the accept by which the handshake, the stream and an
+    /// accepted hello must all be done (`--hello-deadline-ms`).
+    pub hello_deadline: Duration,
 }
 
 impl Default for Limits {
@@ -36,8 +35,7 @@ impl Default for Limits {
             datagrams_per_s: 600.0,
             datagram_burst: 300.0,
             max_stream_backlog: 16 * 1024 * 1024,
-            handshake_timeout: Duration::from_secs(5),
-            hello_timeout: Duration::from_secs(5),
+            hello_deadline: Duration::from_secs(5),
         }
     }
 }

@@ -8,17 +8,18 @@
 //! here can stop the server.
 
 use std::net::SocketAddr;
-use std::sync::atomic::{AtomicU32, AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Arc;
 use std::time::Instant;
 
 use bytes::Bytes;
 use quinn::{Connection, Endpoint, VarInt};
 use tokio::sync::mpsc;
-use tracing::{debug, info, warn};
+use tracing::{debug, warn};
 
 use crumple_shared::wire::DisconnectReason;
 
+use crate::admission::Admission;
 use crate::limits::{Bucket, Limits};
 
 /// What the transport tells the tick loop.
@@ -32,6 +33,10 @@ pub enum NetEvent {
         conn: Connection,
         /// Where its stream bytes go.
         writer: StreamWriter,
+        /// The remote address.
+        remote: SocketAddr,
+        /// Its hello must have been accepted by then (from the accept).
+        deadline: Instant,
     },
     /// Bytes from the client's stream, in order.
     Stream {
@@ -122,35 +127,32 @@ impl StreamWriter {
     }
 }
 
-/// Accepts connections until the endpoint closes; spawns a task for each.
+/// Accepts connections until the endpoint closes; spawns a task for each
+/// one that [`Admission`] lets in and refuses the rest before their
+/// handshake (one packet, no TLS work).
 pub async fn accept_loop(
     endpoint: Endpoint,
     events: mpsc::Sender<NetEvent>,
     limits: Limits,
-    max_clients: u32,
+    admission: Arc<Admission>,
 ) {
-    let live = Arc::new(AtomicU32::new(0));
     let mut next_id: u32 = 1;
     while let Some(incoming) = endpoint.accept().await {
         let id = next_id;
         next_id = next_id.wrapping_add(1).max(1);
+        let accepted_at = Instant::now();
         let remote = incoming.remote_address();
-        if live.load(Ordering::Relaxed) >= max_clients {
-            tokio::spawn(async move {
-                if let Ok(Ok(conn)) = tokio::time::timeout(limits.handshake_timeout, incoming).await
-                {
-                    warn!(conn = id, %remote, "refused: server full");
-                    close(&conn, DisconnectReason::ServerFull);
-                }
-            });
+        if admission.admit(id, remote.ip(), accepted_at).is_err() {
+            incoming.refuse();
             continue;
         }
-        live.fetch_add(1, Ordering::Relaxed);
         let events = events.clone();
-        let live = live.clone();
+        let admission = admission.clone();
+        let deadline = accepted_at + limits.hello_deadline;
         tokio::spawn(async move {
-            let (reason, detail) = connection(id, remote, incoming, &events, limits).await;
-            live.fetch_sub(1, Ordering::Relaxed);
+            let (reason, detail) =
+                connection(id, remote, incoming, &events, limits, deadline).await;
+            admission.release(id);
             let _ = events.send(NetEvent::Closed { id, reason, detail }).await;
         });
     }
@@ -165,8 +167,9 @@ async fn connection(
     incoming: quinn::Incoming,
     events: &mpsc::Sender<NetEvent>,
     limits: Limits,
+    deadline: Instant,
 ) -> (Option<DisconnectReason>, String) {
-    match run_connection(id, remote, incoming, events, limits).await {
+    match run_connection(id, remote, incoming, events, limits, deadline).await {
         Ok(detail) => (None, detail),
         Err((reason, detail)) => (Some(reason), detail),
     }
@@ -178,19 +181,22 @@ async fn run_connection(
     incoming: quinn::Incoming,
     events: &mpsc::Sender<NetEvent>,
     limits: Limits,
+    deadline: Instant,
 ) -> Result<String, (DisconnectReason, String)> {
-    let conn = match tokio::time::timeout(limits.handshake_timeout, incoming).await {
+    let until = tokio::time::Instant::from_std(deadline);
+    let conn = match tokio::time::timeout_at(until, incoming).await {
         Ok(Ok(c)) => c,
         Ok(Err(e)) => return Ok(format!("handshake failed: {e}")),
-        Err(_) => return Ok("handshake timed out".to_owned()),
+        Err(_) => return Err((DisconnectReason::Timeout, "handshake timed out".to_owned())),
     };
     debug!(conn = id, %remote, "handshake done");
-    let (send, mut recv) = match tokio::time::timeout(limits.hello_timeout, conn.accept_bi()).await
-    {
+    let (send, mut recv) = match tokio::time::timeout_at(until, conn.accept_bi()).await {
         Ok(Ok(s)) => s,
         Ok(Err(e)) => return Ok(format!("closed before its stream: {e}")),
         Err(_) => {
-            warn!(conn = id, %remote, "closing: no stream opened in time");
+            // Before authentication: debug only (a flood of these is counted
+            // in the close metrics, not logged line by line).
+            debug!(conn = id, %remote, "closing: no stream opened before the hello deadline");
             close(&conn, DisconnectReason::Timeout);
             return Err((DisconnectReason::Timeout, "no stream".to_owned()));
         }
@@ -204,13 +210,15 @@ async fn run_connection(
     tokio::spawn(write_stream(send, rx, writer.backlog.clone()));
     let opened = NetEvent::Opened {
         id,
+        remote,
         conn: conn.clone(),
         writer,
+        deadline,
     };
     if events.send(opened).await.is_err() {
         return Ok("server stopping".to_owned());
     }
-    info!(conn = id, %remote, "connected");
+    debug!(conn = id, %remote, "connected");
     let now = Instant::now();
     let mut stream_bucket = Bucket::new(limits.stream_bytes_per_s, limits.stream_burst, now);
     let mut dgram_bucket = Bucket::new(limits.datagrams_per_s, limits.datagram_burst, now);

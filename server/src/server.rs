@@ -5,7 +5,7 @@
 //! loop runs on a tokio interval with [`MissedTickBehavior::Burst`], so a
 //! late tick is caught up and tick numbers stay exact.
 
-use std::collections::{BTreeMap, BTreeSet};
+use std::collections::{BTreeMap, BTreeSet, VecDeque};
 use std::net::SocketAddr;
 use std::sync::Arc;
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
@@ -17,17 +17,21 @@ use tokio::task::JoinHandle;
 use tokio::time::MissedTickBehavior;
 use tracing::{debug, info, warn};
 
-use crumple_shared::auth;
+use crumple_shared::auth::Keyring;
 use crumple_shared::digest::Digest;
 use crumple_shared::quant::QDisp;
-use crumple_shared::session::{Channel, ServerEvent, ServerSession, SessionParams};
+use crumple_shared::session::{Channel, ServerEvent, ServerSession, SessionError, SessionParams};
 use crumple_shared::wire::DisconnectReason;
 use crumple_shared::world::{CarId, CarInput, WorldError};
 
+use crate::admission::{Admission, AdmissionLimits, AdmissionSizes, SlotError};
+use crate::agones::{Agones, AgonesSdk};
 use crate::arena::{Arena, Driver};
-use crate::config::ServerArgs;
+use crate::config::{ConfigError, DuplicatePolicy, ServerArgs};
 use crate::limits::Limits;
+use crate::metrics::{ClientMetric, Published, Telemetry};
 use crate::net::{self, NetEvent, StreamWriter};
+use crate::ratelog::{LoggedReasons, RateLog};
 use crate::stopped::Stopped;
 use crate::tls::{ServerIdentity, TlsError};
 
@@ -43,6 +47,23 @@ pub enum ServerError {
     /// A `--car` file could not be loaded.
     #[error("car: {0}")]
     Car(#[from] crate::cars::CarError),
+    /// The configuration is inconsistent or a secret could not be read.
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+    /// A non-loopback address without a token secret, and no `--open`.
+    #[error(
+        "refusing to serve {0} without a token secret: set CRUMPLE_TOKEN_SECRET or \
+         --token-secret-file, or pass --open to run an open server"
+    )]
+    OpenOnPublicAddress(SocketAddr),
+    /// The metrics listener could not be bound.
+    #[error("binding the metrics endpoint {addr}: {source}")]
+    MetricsBind {
+        /// The address.
+        addr: SocketAddr,
+        /// What went wrong.
+        source: std::io::Error,
+    },
     /// The UDP socket could not be bound.
     #[error("binding {addr}: {source}")]
     Bind {
@@ -71,10 +92,61 @@ pub struct Reference {
     pub cars: Arc<Vec<RefCar>>,
     /// The last tick at which any car's quantised damage changed.
     pub last_change_tick: u64,
-    /// Clients connected.
+    /// Authenticated clients connected.
     pub clients: u32,
-    /// Every connection closed for a reason so far: `(connection id, reason)`.
-    pub closes: Arc<Vec<(u32, DisconnectReason)>>,
+    /// Connections closed for a reason so far (not counting clients that
+    /// left), by reason.
+    pub closes: CloseCounts,
+    /// The newest closes, `(connection id, reason)`, at most
+    /// [`RECENT_CLOSES`], oldest first.
+    pub recent_closes: Arc<VecDeque<(u32, DisconnectReason)>>,
+    /// How large the per-connection bookkeeping is.
+    pub bookkeeping: Bookkeeping,
+}
+
+/// How many recent closes [`Reference::recent_closes`] keeps.
+pub const RECENT_CLOSES: usize = 64;
+
+/// Connections closed, counted by reason.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct CloseCounts(pub [u64; DisconnectReason::ALL.len()]);
+
+impl CloseCounts {
+    /// Closes for `reason`.
+    pub fn get(&self, reason: DisconnectReason) -> u64 {
+        let i = reason.code().saturating_sub(1) as usize;
+        self.0.get(i).copied().unwrap_or(0)
+    }
+
+    /// Closes in all.
+    pub fn total(&self) -> u64 {
+        self.0.iter().sum()
+    }
+
+    fn add(&mut self, reason: DisconnectReason) {
+        let i = reason.code().saturating_sub(1) as usize;
+        if let Some(n) = self.0.get_mut(i) {
+            *n += 1;
+        }
+    }
+}
+
+/// Sizes of the server's per-connection state (each bounded by the
+/// connections open, not by how many came and went).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Bookkeeping {
+    /// Sessions the tick loop holds (pending and active).
+    pub sessions: usize,
+    /// Connections closed by the tick loop whose transport has not ended yet.
+    pub closing: usize,
+    /// Subjects with an active session.
+    pub subjects: usize,
+    /// Kinds of rate-limited log lines tracked.
+    pub log_kinds: usize,
+    /// Admission's bookkeeping and counts.
+    pub admission: AdmissionSizes,
+    /// Connections the endpoint holds (quinn's count).
+    pub endpoint_connections: usize,
 }
 
 /// Longest time the tick loop goes without replicating while it catches up.
@@ -109,7 +181,7 @@ pub const PHASE_NAMES: [&str; PHASES] = [
 pub struct Summary {
     /// Ticks run.
     pub ticks: u64,
-    /// Connections that said hello.
+    /// Sessions accepted.
     pub clients_seen: u64,
     /// The final state (what the server prints when it stops).
     pub stopped: Stopped,
@@ -122,6 +194,8 @@ pub struct ServerHandle {
     pub local_addr: SocketAddr,
     /// Hex SHA-256 of the certificate clients pin.
     pub cert_sha256: String,
+    /// The metrics endpoint's bound address (`--metrics-bind`).
+    pub metrics_addr: Option<SocketAddr>,
     reference: watch::Receiver<Reference>,
     stop: watch::Sender<bool>,
     task: JoinHandle<Summary>,
@@ -170,13 +244,26 @@ pub async fn start_with_limits(
     args: ServerArgs,
     limits: Limits,
 ) -> Result<ServerHandle, ServerError> {
-    let identity = match (&args.cert, &args.key) {
-        (Some(c), Some(k)) => ServerIdentity::load(c, k)?,
+    let keyring = args.keyring()?;
+    if keyring.is_none() {
+        if !args.bind.ip().is_loopback() && !args.open {
+            return Err(ServerError::OpenOnPublicAddress(args.bind));
+        }
+        warn!(bind = %args.bind, "open server: no token secret, anyone may connect (anonymous identities, no session limit per player)");
+    }
+    let identity = match (&args.cert, &args.key, &args.cert_out) {
+        (Some(c), Some(k), _) => ServerIdentity::load(c, k)?,
+        (_, _, Some(dir)) => ServerIdentity::load_or_generate(dir)?,
         _ => ServerIdentity::generate()?,
     };
-    if let Some(dir) = &args.cert_out {
-        identity.write_to(dir)?;
-    }
+    let metrics_listener = match args.metrics_bind {
+        Some(addr) => Some(
+            tokio::net::TcpListener::bind(addr)
+                .await
+                .map_err(|source| ServerError::MetricsBind { addr, source })?,
+        ),
+        None => None,
+    };
     let endpoint = Endpoint::server(identity.server_config()?, args.bind).map_err(|source| {
         ServerError::Bind {
             addr: args.bind,
@@ -193,12 +280,28 @@ pub async fn start_with_limits(
         .map(|i| Driver::new(args.seed, i, &arena.targets))
         .collect();
     let (events_tx, events) = mpsc::channel(4096);
+    let admission = Arc::new(Admission::new(AdmissionLimits {
+        max_active: args.max_clients,
+        max_pending: args.max_handshakes,
+        max_pending_per_addr: args.max_handshakes_per_addr,
+    }));
+    let limits = Limits {
+        hello_deadline: Duration::from_millis(args.hello_deadline_ms),
+        ..limits
+    };
     tokio::spawn(net::accept_loop(
         endpoint.clone(),
         events_tx,
         limits,
-        args.max_clients,
+        admission.clone(),
     ));
+    let metrics_addr = metrics_listener.as_ref().and_then(|l| l.local_addr().ok());
+    let published: Option<Published> = metrics_listener.map(|l| {
+        let p = Published::default();
+        tokio::spawn(crate::metrics::serve(l, p.clone()));
+        p
+    });
+
     let (ref_tx, reference) = watch::channel(Reference::default());
     let (stop, stop_rx) = watch::channel(false);
     let state = ServerState {
@@ -206,7 +309,27 @@ pub async fn start_with_limits(
             tick_hz: args.tick_hz.min(u32::from(u16::MAX)) as u16,
             ..SessionParams::default()
         },
-        secret: args.token_secret.clone().map(String::into_bytes),
+        keyring,
+        duplicates: args.duplicate_subject,
+        admission,
+        subjects: BTreeMap::new(),
+        closing: BTreeSet::new(),
+        close_counts: CloseCounts::default(),
+        recent_closes: Arc::new(VecDeque::new()),
+        ratelog: RateLog::new(Duration::from_secs(10), 20),
+        telemetry: Telemetry::default(),
+        published,
+        period_ns: (1e9 / f64::from(args.tick_hz.max(1))) as u64,
+        endpoint: endpoint.clone(),
+        bytes_closed: Default::default(),
+        datagrams_dropped: 0,
+        agones: args.agones.then(|| {
+            Agones::start(
+                AgonesSdk::new(SocketAddr::from(([127, 0, 0, 1], args.agones_sdk_port))),
+                Duration::from_millis(args.agones_health_ms),
+                Duration::from_secs(30),
+            )
+        }),
         arena,
         drivers,
         clients: BTreeMap::new(),
@@ -216,12 +339,12 @@ pub async fn start_with_limits(
         reference: ref_tx,
         last_change_tick: 0,
         ref_cars: Arc::new(Vec::new()),
-        closes: Vec::new(),
         summary: Summary::default(),
         epoch: Instant::now(),
     };
     let task = tokio::spawn(state.run(args, endpoint, stop_rx));
     Ok(ServerHandle {
+        metrics_addr,
         local_addr,
         cert_sha256: identity.fingerprint,
         reference,
@@ -235,12 +358,42 @@ struct Client {
     session: ServerSession,
     conn: Connection,
     writer: StreamWriter,
+    remote: SocketAddr,
+    /// Its hello must have been accepted by then.
+    deadline: Instant,
+    /// The token subject, once accepted.
+    subject: Option<String>,
+    /// Reasons already logged for this connection.
+    logged: LoggedReasons,
+    /// When its last datagram arrived (or it opened).
+    last_datagram: Instant,
 }
 
 /// Everything the tick loop owns.
 struct ServerState {
     params: SessionParams,
-    secret: Option<Vec<u8>>,
+    /// Token secrets (`None`: an open server).
+    keyring: Option<Keyring>,
+    duplicates: DuplicatePolicy,
+    admission: Arc<Admission>,
+    /// The connection holding each subject's session.
+    subjects: BTreeMap<String, u32>,
+    /// Connections the tick loop closed whose `Closed` event has not come.
+    closing: BTreeSet<u32>,
+    close_counts: CloseCounts,
+    recent_closes: Arc<VecDeque<(u32, DisconnectReason)>>,
+    ratelog: RateLog,
+    telemetry: Telemetry,
+    /// Where the metrics endpoint reads from (`None`: no endpoint).
+    published: Option<Published>,
+    period_ns: u64,
+    endpoint: Endpoint,
+    /// Bytes sent to sessions that have ended.
+    bytes_closed: crate::metrics::BytesByKind,
+    /// Datagrams the transport refused.
+    datagrams_dropped: u64,
+    /// The Agones SDK task (`--agones`).
+    agones: Option<Agones>,
     arena: Arena,
     drivers: Vec<Driver>,
     clients: BTreeMap<u32, Client>,
@@ -251,7 +404,6 @@ struct ServerState {
     reference: watch::Sender<Reference>,
     last_change_tick: u64,
     ref_cars: Arc<Vec<RefCar>>,
-    closes: Vec<(u32, DisconnectReason)>,
     summary: Summary,
     /// The clock sessions are given (milliseconds since this instant).
     epoch: Instant,
@@ -297,6 +449,9 @@ impl ServerState {
         }
         self.summary.stopped = Stopped::of(&self.arena.world, &self.params);
         self.shutdown(&endpoint).await;
+        if let Some(a) = self.agones.take() {
+            a.shutdown().await;
+        }
         self.summary.ticks = self.arena.world.tick();
         self.summary.clone()
     }
@@ -307,9 +462,10 @@ impl ServerState {
     /// 1. network: drain transport events: new connections get a session,
     ///    stream bytes and datagrams go to their session, closed connections
     ///    are dropped and their car returns to the AI;
-    /// 2. sessions: handle session events: a hello's token is checked and the
-    ///    client accepted (with a free car) or rejected; inputs are stored
-    ///    for the client's own car;
+    /// 2. sessions: handle session events: a hello's token is checked, the
+    ///    client gets a slot and is accepted (with a free car) or rejected;
+    ///    inputs are stored for the client's own car; connections without an
+    ///    accepted hello past their deadline are closed;
     /// 3. ai: the built-in AI drives every car no client drives;
     /// 4. world: one fixed `World::step`;
     /// 5. replicate: every session queues this tick's transforms and damage;
@@ -319,6 +475,7 @@ impl ServerState {
     ///    closed with the reason code; the reference state is published.
     fn tick(&mut self, tick_hz: u32, ai_on: bool, replicate: bool) {
         let t0 = Instant::now();
+        let before = self.metrics.phase_ns;
         let mut mark = t0;
         let mut lap = |m: &mut TickMetrics, i: usize| {
             let now = Instant::now();
@@ -332,6 +489,7 @@ impl ServerState {
         lap(&mut self.metrics, 0);
         // 2. sessions
         self.handle_session_events();
+        self.close_overdue(Instant::now());
         lap(&mut self.metrics, 1);
         // 3. ai
         let mut inputs = Vec::with_capacity(self.arena.cars.len());
@@ -367,7 +525,7 @@ impl ServerState {
         // 6. transmit
         if replicate {
             for c in self.clients.values_mut() {
-                transmit(c);
+                self.datagrams_dropped += transmit(c);
             }
         }
         lap(&mut self.metrics, 5);
@@ -380,12 +538,81 @@ impl ServerState {
         self.publish();
         lap(&mut self.metrics, 6);
         self.metrics.ticks += 1;
-        self.metrics.max_tick_ns = self.metrics.max_tick_ns.max(t0.elapsed().as_nanos() as u64);
+        let tick_ns = t0.elapsed().as_nanos() as u64;
+        self.metrics.max_tick_ns = self.metrics.max_tick_ns.max(tick_ns);
+        self.observe(tick_ns, &before);
+    }
+
+    /// Updates the telemetry after a tick and publishes it to the endpoint.
+    fn observe(&mut self, tick_ns: u64, before: &[u64; PHASES]) {
+        let Some(published) = self.published.clone() else {
+            return;
+        };
+        let t = &mut self.telemetry;
+        for (i, h) in t.tick_time.iter_mut().take(PHASES).enumerate() {
+            h.observe_ns(self.metrics.phase_ns[i].saturating_sub(before[i]));
+        }
+        if let Some(h) = t.tick_time.get_mut(PHASES) {
+            h.observe_ns(tick_ns);
+        }
+        if tick_ns > self.period_ns {
+            t.overruns += 1;
+        }
+        t.tick = self.arena.world.tick();
+        let (mut awake, mut asleep) = (0, 0);
+        for &car in &self.arena.cars {
+            match self.arena.world.is_asleep(car) {
+                Ok(true) => asleep += 1,
+                Ok(false) => awake += 1,
+                Err(_) => {}
+            }
+        }
+        t.cars_awake = awake;
+        t.cars_asleep = asleep;
+        t.closed = self.close_counts.0;
+        t.accepted = self.summary.clients_seen;
+        t.log_lines_suppressed = self.ratelog.suppressed_total();
+        t.set_admission(&self.admission.sizes());
+        let now = Instant::now();
+        t.per_client.clear();
+        let mut live = crate::metrics::BytesByKind::default();
+        for (id, c) in &self.clients {
+            let st = c.session.stats();
+            live.damage += st.damage_bytes;
+            live.transform += st.transform_bytes;
+            live.keyframe += st.keyframe_bytes;
+            live.other += st.other_bytes;
+            if let Some(subject) = &c.subject {
+                t.per_client.push(ClientMetric {
+                    conn: *id,
+                    subject: subject.clone(),
+                    staleness_s: now.duration_since(c.last_datagram).as_secs_f64(),
+                });
+            }
+        }
+        t.clients = t.per_client.len() as u32;
+        let done = self.bytes_closed;
+        let mut shown = t.clone();
+        shown.bytes_sent = crate::metrics::BytesByKind {
+            damage: done.damage + live.damage,
+            transform: done.transform + live.transform,
+            keyframe: done.keyframe + live.keyframe,
+            other: done.other + live.other,
+        };
+        shown.datagrams_dropped = self.datagrams_dropped;
+        let mut p = published.lock().unwrap_or_else(|e| e.into_inner());
+        *p = shown;
     }
 
     fn on_net_event(&mut self, ev: NetEvent) {
         match ev {
-            NetEvent::Opened { id, conn, writer } => {
+            NetEvent::Opened {
+                id,
+                conn,
+                writer,
+                remote,
+                deadline,
+            } => {
                 let session = ServerSession::new(id, self.params);
                 self.clients.insert(
                     id,
@@ -393,18 +620,31 @@ impl ServerState {
                         session,
                         conn,
                         writer,
+                        remote,
+                        deadline,
+                        subject: None,
+                        logged: LoggedReasons::default(),
+                        last_datagram: Instant::now(),
                     },
                 );
             }
             NetEvent::Stream { id, bytes } => self.feed(id, &bytes, Channel::Stream),
             NetEvent::Datagram { id, bytes } => self.feed(id, &bytes, Channel::Datagram),
             NetEvent::Closed { id, reason, detail } => {
-                if let Some(r) = reason {
+                let closed_here = self.closing.remove(&id);
+                if let (Some(r), false) = (reason, closed_here) {
                     self.record_close(id, r);
                 }
                 if let Some(c) = self.clients.remove(&id) {
-                    info!(conn = id, car = ?c.session.car(), %detail, "disconnected");
-                    self.release(id);
+                    match &c.subject {
+                        Some(subject) => {
+                            info!(conn = id, %subject, car = ?c.session.car(), %detail, "disconnected")
+                        }
+                        None => {
+                            debug!(conn = id, remote = %c.remote, %detail, "disconnected before its hello was accepted")
+                        }
+                    }
+                    self.forget(id, &c);
                 }
             }
         }
@@ -417,11 +657,21 @@ impl ServerState {
         };
         let r = match channel {
             Channel::Stream => c.session.handle_stream(bytes),
-            Channel::Datagram => c.session.handle_datagram(now_ms, bytes),
+            Channel::Datagram => {
+                c.last_datagram = Instant::now();
+                c.session.handle_datagram(now_ms, bytes)
+            }
         };
-        if let Err(e) = r {
-            if c.session.close_reason() != Some(DisconnectReason::ClientLeft) {
-                warn!(conn = id, code = e.reason().code(), error = %e, "closing connection: protocol violation");
+        match r {
+            // What arrives after the close is not logged again.
+            Ok(()) | Err(SessionError::Closed(_)) => {}
+            Err(e) if e.reason() == DisconnectReason::ClientLeft => {}
+            Err(e) => {
+                if c.logged.first(e.reason()) {
+                    if let Some(suppressed) = self.ratelog.allow("protocol", Instant::now()) {
+                        warn!(conn = id, subject = c.subject.as_deref().unwrap_or("-"), code = e.reason().code(), error = %e, suppressed, "closing connection: protocol violation");
+                    }
+                }
             }
         }
     }
@@ -433,44 +683,130 @@ impl ServerState {
             .unwrap_or(0);
         let ids: Vec<u32> = self.clients.keys().copied().collect();
         for id in ids {
-            loop {
-                let free = self.free_car();
-                let Some(c) = self.clients.get_mut(&id) else {
-                    break;
-                };
-                let Some(ev) = c.session.poll_event() else {
-                    break;
-                };
+            while let Some(ev) = self
+                .clients
+                .get_mut(&id)
+                .and_then(|c| c.session.poll_event())
+            {
                 match ev {
-                    ServerEvent::Hello { token } => {
-                        if let Some(secret) = &self.secret {
-                            if let Err(e) = auth::verify(secret, &token, now_unix) {
-                                warn!(conn = id, code = DisconnectReason::BadToken.code(), error = %e, "rejecting client: bad token");
-                                c.session.reject(DisconnectReason::BadToken);
-                                continue;
-                            }
-                        }
-                        let car = free;
-                        if let Some(car) = car {
-                            self.driven.insert(car, (id, CarInput::default()));
-                        }
-                        c.session.accept(car, &self.arena.world);
-                        self.summary.clients_seen += 1;
-                        info!(conn = id, car = ?car.map(|c| c.0), "client accepted");
-                    }
+                    ServerEvent::Hello { token } => self.on_hello(id, &token, now_unix),
                     ServerEvent::Input { car, input } => match self.driven.get_mut(&car) {
                         Some((owner, slot)) if *owner == id => *slot = input,
                         _ => {
-                            warn!(
-                                conn = id,
-                                car = car.0,
-                                code = DisconnectReason::NotYourCar.code(),
-                                "closing connection: input for a car it does not own"
-                            );
-                            c.session.close(DisconnectReason::NotYourCar);
+                            let reason = DisconnectReason::NotYourCar;
+                            if let Some(c) = self.clients.get_mut(&id) {
+                                if c.logged.first(reason) {
+                                    if let Some(suppressed) =
+                                        self.ratelog.allow("not_your_car", Instant::now())
+                                    {
+                                        warn!(
+                                            conn = id,
+                                            subject = c.subject.as_deref().unwrap_or("-"),
+                                            car = car.0,
+                                            code = reason.code(),
+                                            suppressed,
+                                            "closing connection: input for a car it does not own"
+                                        );
+                                    }
+                                }
+                                c.session.close(reason);
+                            }
                         }
                     },
                 }
+            }
+        }
+    }
+
+    /// A hello: checks the token, settles a second session of the same
+    /// subject, takes a slot and accepts the client (or rejects it).
+    fn on_hello(&mut self, id: u32, token: &str, now_unix: u64) {
+        let now = Instant::now();
+        let subject = match &self.keyring {
+            Some(k) => match k.verify(token, now_unix) {
+                Ok(claims) => claims.subject,
+                Err(e) => {
+                    let reason = DisconnectReason::BadToken;
+                    if let Some(suppressed) = self.ratelog.allow("bad_token", now) {
+                        let remote = self.clients.get(&id).map(|c| c.remote);
+                        info!(conn = id, ?remote, code = reason.code(), error = %e, suppressed, "rejecting client: bad token");
+                    }
+                    self.reject(id, reason);
+                    return;
+                }
+            },
+            None => format!("anon-{id}"),
+        };
+        if let Some(&other) = self.subjects.get(&subject) {
+            if other != id {
+                match self.duplicates {
+                    DuplicatePolicy::Refuse => {
+                        if let Some(suppressed) = self.ratelog.allow("duplicate", now) {
+                            info!(conn = id, %subject, holder = other, suppressed, "rejecting client: its identity already has a session");
+                        }
+                        self.reject(id, DisconnectReason::DuplicateIdentity);
+                        return;
+                    }
+                    DuplicatePolicy::Replace => {
+                        if let Some(suppressed) = self.ratelog.allow("duplicate", now) {
+                            info!(conn = id, %subject, replaced = other, suppressed, "a new session replaces the old one of the same identity");
+                        }
+                        if let Some(old) = self.clients.get_mut(&other) {
+                            old.session.close(DisconnectReason::DuplicateIdentity);
+                        }
+                        // Its car is free for the new session now.
+                        self.release(other);
+                        self.subjects.remove(&subject);
+                    }
+                    DuplicatePolicy::Allow => {}
+                }
+            }
+        }
+        match self.admission.authenticate(id) {
+            Ok(()) => {}
+            Err(SlotError::Full) => {
+                if let Some(suppressed) = self.ratelog.allow("full", now) {
+                    info!(conn = id, %subject, suppressed, "rejecting client: server full");
+                }
+                self.reject(id, DisconnectReason::ServerFull);
+                return;
+            }
+            // The transport ended already; its Closed event follows.
+            Err(SlotError::Gone(_)) => return,
+        }
+        let car = self.free_car();
+        let Some(c) = self.clients.get_mut(&id) else {
+            return;
+        };
+        if let Some(car) = car {
+            self.driven.insert(car, (id, CarInput::default()));
+        }
+        c.session.accept(car, &self.arena.world);
+        c.subject = Some(subject.clone());
+        if self.duplicates != DuplicatePolicy::Allow || !self.subjects.contains_key(&subject) {
+            self.subjects.insert(subject.clone(), id);
+        }
+        self.summary.clients_seen += 1;
+        if let Some(a) = &self.agones {
+            a.player_connect(&subject);
+        }
+        info!(conn = id, %subject, remote = %c.remote, car = ?car.map(|c| c.0), "client accepted");
+    }
+
+    fn reject(&mut self, id: u32, reason: DisconnectReason) {
+        if let Some(c) = self.clients.get_mut(&id) {
+            c.session.reject(reason);
+        }
+    }
+
+    /// Closes every connection whose hello has not been accepted by its
+    /// deadline (so connections that never finish a hello hold nothing for
+    /// longer than `--hello-deadline-ms`).
+    fn close_overdue(&mut self, now: Instant) {
+        for c in self.clients.values_mut() {
+            if !c.session.is_active() && c.session.close_reason().is_none() && now >= c.deadline {
+                debug!(conn = c.session.client(), remote = %c.remote, "closing: no hello accepted before the deadline");
+                c.session.close(DisconnectReason::Timeout);
             }
         }
     }
@@ -486,6 +822,24 @@ impl ServerState {
         self.driven.retain(|_, (owner, _)| *owner != id);
     }
 
+    /// Drops what the tick loop holds for a removed client.
+    fn forget(&mut self, id: u32, c: &Client) {
+        self.release(id);
+        if let Some(subject) = &c.subject {
+            if self.subjects.get(subject) == Some(&id) {
+                self.subjects.remove(subject);
+            }
+            if let Some(a) = &self.agones {
+                a.player_disconnect(subject);
+            }
+        }
+        let st = c.session.stats();
+        self.bytes_closed.damage += st.damage_bytes;
+        self.bytes_closed.transform += st.transform_bytes;
+        self.bytes_closed.keyframe += st.keyframe_bytes;
+        self.bytes_closed.other += st.other_bytes;
+    }
+
     fn close_finished(&mut self) {
         let done: Vec<u32> = self
             .clients
@@ -495,7 +849,7 @@ impl ServerState {
             .collect();
         for id in done {
             if let Some(mut c) = self.clients.remove(&id) {
-                transmit(&mut c);
+                self.datagrams_dropped += transmit(&mut c);
                 if let Some(reason) = c.session.close_reason() {
                     if reason != DisconnectReason::ClientLeft {
                         self.record_close(id, reason);
@@ -503,16 +857,21 @@ impl ServerState {
                     debug!(conn = id, code = reason.code(), %reason, "closing");
                     c.writer.close_after_flush(&c.conn, reason);
                 }
-                self.release(id);
+                self.closing.insert(id);
+                self.forget(id, &c);
             }
         }
     }
 
-    /// Records that connection `id` was closed for `reason` (once per connection).
+    /// Counts that connection `id` was closed for `reason` (the callers
+    /// make it once per connection).
     fn record_close(&mut self, id: u32, reason: DisconnectReason) {
-        if !self.closes.iter().any(|(c, _)| *c == id) {
-            self.closes.push((id, reason));
+        self.close_counts.add(reason);
+        let recent = Arc::make_mut(&mut self.recent_closes);
+        if recent.len() >= RECENT_CLOSES {
+            recent.pop_front();
         }
+        recent.push_back((id, reason));
     }
 
     fn reference_cars(&self) -> Vec<RefCar> {
@@ -532,8 +891,17 @@ impl ServerState {
             tick: self.arena.world.tick(),
             cars: self.ref_cars.clone(),
             last_change_tick: self.last_change_tick,
-            clients: self.clients.len() as u32,
-            closes: Arc::new(self.closes.clone()),
+            clients: self.admission.sizes().active,
+            closes: self.close_counts,
+            recent_closes: self.recent_closes.clone(),
+            bookkeeping: Bookkeeping {
+                sessions: self.clients.len(),
+                closing: self.closing.len(),
+                subjects: self.subjects.len(),
+                log_kinds: self.ratelog.kinds(),
+                admission: self.admission.sizes(),
+                endpoint_connections: self.endpoint.open_connections(),
+            },
         };
         self.reference.send_replace(r);
     }
@@ -575,23 +943,30 @@ impl ServerState {
     }
 }
 
-/// Sends everything a client's session has queued.
-fn transmit(c: &mut Client) {
+/// Sends everything a client's session has queued; the datagrams the
+/// transport refused.
+fn transmit(c: &mut Client) -> u64 {
     let max_datagram = c.conn.max_datagram_size().unwrap_or(0);
+    let mut dropped = 0;
     while let Some(t) = c.session.poll_transmit(max_datagram) {
         match t.channel {
             Channel::Datagram => {
                 // quinn drops the oldest queued datagrams when its buffer is
                 // full: newest wins. A lost connection shows up as Closed.
-                let _ = c.conn.send_datagram(Bytes::from(t.bytes));
+                if c.conn.send_datagram(Bytes::from(t.bytes)).is_err() {
+                    dropped += 1;
+                }
             }
             Channel::Stream => {
                 if let Err(e) = c.writer.send(t.bytes) {
-                    warn!(conn = c.session.client(), error = %e, "closing connection: client reads too slowly");
+                    if c.logged.first(DisconnectReason::Timeout) {
+                        warn!(conn = c.session.client(), subject = c.subject.as_deref().unwrap_or("-"), error = %e, "closing connection: client reads too slowly");
+                    }
                     c.session.close(DisconnectReason::Timeout);
-                    return;
+                    return dropped;
                 }
             }
         }
     }
+    dropped
 }

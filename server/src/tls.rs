@@ -38,6 +38,9 @@ pub enum TlsError {
         /// What went wrong.
         source: std::io::Error,
     },
+    /// Only one of `cert.pem` and `key.pem` is in the `--cert-out` directory.
+    #[error("{0} is missing beside its pair (remove both to generate a new certificate)")]
+    Incomplete(PathBuf),
     /// rustls rejected the certificate, key or protocol set.
     #[error("tls: {0}")]
     Rustls(#[from] rustls::Error),
@@ -103,13 +106,38 @@ impl ServerIdentity {
         })
     }
 
-    /// Writes `cert.pem`, `key.pem` and `cert.sha256` (the fingerprint and a
-    /// newline) into `dir`, creating it.
-    pub fn write_to(&self, dir: &Path) -> Result<(), TlsError> {
-        let write = |name: &str, bytes: &[u8]| {
-            let path = dir.join(name);
-            std::fs::write(&path, bytes).map_err(|source| TlsError::Write { path, source })
+    /// The certificate kept in `dir`: `cert.pem` and `key.pem` there are
+    /// loaded when both exist (the fingerprint stays the same across
+    /// restarts); otherwise a new one is generated and written. Either way
+    /// `cert.sha256` is (re)written and `key.pem` made readable by its owner
+    /// only. One of the two files without the other is an error (a half-
+    /// written or half-deleted identity is not silently replaced).
+    pub fn load_or_generate(dir: &Path) -> Result<Self, TlsError> {
+        let (cert, key) = (dir.join("cert.pem"), dir.join("key.pem"));
+        let id = match (cert.exists(), key.exists()) {
+            (true, true) => Self::load(&cert, &key)?,
+            (false, false) => {
+                let id = Self::generate()?;
+                id.write_to(dir)?;
+                return Ok(id);
+            }
+            (true, false) => return Err(TlsError::Incomplete(key)),
+            (false, true) => return Err(TlsError::Incomplete(cert)),
         };
+        restrict(&key)?;
+        write_file(
+            &dir.join("cert.sha256"),
+            format!("{}\n", id.fingerprint).as_bytes(),
+            false,
+        )?;
+        Ok(id)
+    }
+
+    /// Writes `cert.pem`, `key.pem` (mode 0600) and `cert.sha256` (the
+    /// fingerprint and a newline) into `dir`, creating it. Each file is
+    /// written beside its place and renamed into it, so a crash leaves the
+    /// old file or the new one.
+    pub fn write_to(&self, dir: &Path) -> Result<(), TlsError> {
         std::fs::create_dir_all(dir).map_err(|source| TlsError::Write {
             path: dir.to_owned(),
             source,
@@ -118,12 +146,17 @@ impl ServerIdentity {
         for c in &self.chain {
             cert_pem.push_str(&pem_block("CERTIFICATE", c));
         }
-        write("cert.pem", cert_pem.as_bytes())?;
-        write(
-            "key.pem",
+        write_file(
+            &dir.join("key.pem"),
             pem_block("PRIVATE KEY", self.key.secret_der()).as_bytes(),
+            true,
         )?;
-        write("cert.sha256", format!("{}\n", self.fingerprint).as_bytes())
+        write_file(&dir.join("cert.pem"), cert_pem.as_bytes(), false)?;
+        write_file(
+            &dir.join("cert.sha256"),
+            format!("{}\n", self.fingerprint).as_bytes(),
+            false,
+        )
     }
 
     /// The quinn server configuration: TLS 1.3, ALPN [`ALPN`], one
@@ -148,6 +181,51 @@ impl ServerIdentity {
 #[allow(deprecated)]
 pub fn crypto_provider() -> Arc<rustls::crypto::CryptoProvider> {
     Arc::new(rustls::crypto::ring::default_provider())
+}
+
+/// Writes `path` through a temporary file and a rename; `secret`: mode 0600
+/// from its creation on (Unix).
+fn write_file(path: &Path, bytes: &[u8], secret: bool) -> Result<(), TlsError> {
+    use std::io::Write as _;
+    let err = |source| TlsError::Write {
+        path: path.to_owned(),
+        source,
+    };
+    let mut tmp_name = path.as_os_str().to_owned();
+    tmp_name.push(".tmp");
+    let tmp = PathBuf::from(tmp_name);
+    let _ = std::fs::remove_file(&tmp);
+    let mut opts = std::fs::OpenOptions::new();
+    opts.write(true).create_new(true);
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::OpenOptionsExt as _;
+        opts.mode(if secret { 0o600 } else { 0o644 });
+    }
+    #[cfg(not(unix))]
+    let _ = secret;
+    let mut f = opts.open(&tmp).map_err(err)?;
+    f.write_all(bytes).map_err(err)?;
+    f.sync_all().map_err(err)?;
+    drop(f);
+    std::fs::rename(&tmp, path).map_err(err)
+}
+
+/// Makes `path` readable and writable by its owner only (Unix).
+fn restrict(path: &Path) -> Result<(), TlsError> {
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt as _;
+        std::fs::set_permissions(path, std::fs::Permissions::from_mode(0o600)).map_err(
+            |source| TlsError::Write {
+                path: path.to_owned(),
+                source,
+            },
+        )?;
+    }
+    #[cfg(not(unix))]
+    let _ = path;
+    Ok(())
 }
 
 /// Transport limits shared by every connection.
@@ -218,5 +296,40 @@ mod tests {
         std::fs::write(&empty, "").unwrap();
         assert!(ServerIdentity::load(&empty, &empty).is_err());
         assert!(ServerIdentity::load(&dir.path().join("none"), &empty).is_err());
+    }
+
+    #[test]
+    fn tls_cert_out_is_reused_across_restarts_and_the_key_is_private() {
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path().join("tls");
+        let first = ServerIdentity::load_or_generate(&out).unwrap();
+        let second = ServerIdentity::load_or_generate(&out).unwrap();
+        assert_eq!(first.fingerprint, second.fingerprint);
+        let pinned = std::fs::read_to_string(out.join("cert.sha256")).unwrap();
+        assert_eq!(pinned.trim(), first.fingerprint);
+        #[cfg(unix)]
+        {
+            use std::os::unix::fs::PermissionsExt as _;
+            let mode = std::fs::metadata(out.join("key.pem"))
+                .unwrap()
+                .permissions()
+                .mode();
+            assert_eq!(mode & 0o777, 0o600, "{mode:o}");
+            // A key made readable by others is tightened on the next start.
+            std::fs::set_permissions(out.join("key.pem"), std::fs::Permissions::from_mode(0o644))
+                .unwrap();
+            ServerIdentity::load_or_generate(&out).unwrap();
+            let mode = std::fs::metadata(out.join("key.pem"))
+                .unwrap()
+                .permissions()
+                .mode();
+            assert_eq!(mode & 0o777, 0o600, "{mode:o}");
+        }
+        // Half an identity is an error, not a silent new certificate.
+        std::fs::remove_file(out.join("key.pem")).unwrap();
+        assert!(matches!(
+            ServerIdentity::load_or_generate(&out),
+            Err(TlsError::Incomplete(_))
+        ));
     }
 }

@@ -24,6 +24,7 @@ pub mod codec;
 pub mod control;
 pub mod digest;
 pub mod fit;
+pub mod harness;
 pub mod mesh;
 pub mod quant;
 pub mod rng;

@@ -35,6 +35,8 @@ async fn bad_input() {
     args.cars = 6;
     args.ai_seconds = 2.0;
     args.token_secret = Some(SECRET.to_owned());
+    // The swarm's bots and the raw clients share one token (one subject).
+    args.duplicate_subject = crumple_server::config::DuplicatePolicy::Allow;
     let limits = Limits {
         max_datagram: 300,
         ..Limits::default()
@@ -177,7 +179,7 @@ async fn bad_input() {
         assert!(b.closed.is_none() && b.error.is_none(), "{b:?}");
     }
     let closes = server.reference().closes;
-    assert_eq!(closes.len(), 12, "{closes:?}");
+    assert_eq!(closes.total(), 12, "{closes:?}");
     server.shutdown().await;
 }
 

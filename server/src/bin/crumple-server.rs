@@ -1,27 +1,39 @@
 //! `crumple-server`: runs the embedded arena and serves it over QUIC.
+//!
+//! A start that fails prints its reason on stderr whatever `--log` says
+//! (`crumple-server: cannot start: ...`) and exits with status 1; flags
+//! that do not parse exit with clap's status 2.
 
 use std::process::ExitCode;
 
-use clap::Parser;
-use tracing::{error, info};
-use tracing_subscriber::EnvFilter;
+use tracing::{info, warn};
 
+use crumple_server::config::ConfigError;
 use crumple_server::ServerArgs;
 
 fn main() -> ExitCode {
-    let args = ServerArgs::parse();
-    let filter = EnvFilter::try_new(&args.log).unwrap_or_else(|_| EnvFilter::new("info"));
-    tracing_subscriber::fmt()
-        .with_env_filter(filter)
-        .with_writer(std::io::stderr)
-        .init();
+    let args = match ServerArgs::load(std::env::args_os()) {
+        Ok(a) => a,
+        Err(ConfigError::Cli(e)) => e.exit(),
+        Err(e) => {
+            eprintln!("crumple-server: cannot start: {e}");
+            return ExitCode::FAILURE;
+        }
+    };
+    if let Err(e) = crumple_server::logging::init(&args.log, args.log_format) {
+        eprintln!("crumple-server: cannot start: {e}");
+        return ExitCode::FAILURE;
+    }
+    if ServerArgs::secret_on_command_line(std::env::args_os()) {
+        warn!("--token-secret on the command line is visible to every user in `ps`; use CRUMPLE_TOKEN_SECRET or --token-secret-file");
+    }
     let rt = match tokio::runtime::Builder::new_multi_thread()
         .enable_all()
         .build()
     {
         Ok(rt) => rt,
         Err(e) => {
-            error!(error = %e, "cannot start the runtime");
+            eprintln!("crumple-server: cannot start the runtime: {e}");
             return ExitCode::FAILURE;
         }
     };
@@ -32,13 +44,14 @@ async fn run(args: ServerArgs) -> ExitCode {
     let server = match crumple_server::start(args).await {
         Ok(s) => s,
         Err(e) => {
-            error!(error = %e, "cannot start");
+            eprintln!("crumple-server: cannot start: {e}");
             return ExitCode::FAILURE;
         }
     };
     let line = serde_json::json!({
         "listening": server.local_addr.to_string(),
         "cert_sha256": server.cert_sha256,
+        "metrics": server.metrics_addr.map(|a| a.to_string()),
     });
     println!("{line}");
     tokio::select! {

@@ -218,11 +218,15 @@ pub enum DisconnectReason {
     /// No message for too long.
     #[error("timed out")]
     Timeout,
+    /// Another session holds the same token subject (the older one is
+    /// replaced, or the newer one refused, as the server is configured).
+    #[error("another session holds this identity")]
+    DuplicateIdentity,
 }
 
 impl DisconnectReason {
     /// Every reason, in code order.
-    pub const ALL: [Self; 13] = [
+    pub const ALL: [Self; 14] = [
         Self::Shutdown,
         Self::ClientLeft,
         Self::ServerFull,
@@ -236,6 +240,7 @@ impl DisconnectReason {
         Self::OutOfOrder,
         Self::Flooding,
         Self::Timeout,
+        Self::DuplicateIdentity,
     ];
 
     /// The application close code (QUIC `VarInt`).

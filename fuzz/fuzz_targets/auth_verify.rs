@@ -1,0 +1,10 @@
+//! Fuzz target: `crumple_shared::harness::auth_verify` on arbitrary bytes.
+#![no_main]
+
+use libfuzzer_sys::fuzz_target;
+
+fuzz_target!(|data: &[u8]| {
+    if let Err(v) = crumple_shared::harness::auth_verify(data) {
+        panic!("{v}");
+    }
+});
