@@ -110,7 +110,9 @@ impl StreamWriter {
     }
 
     /// After what is queued has been delivered (or 500 ms have passed),
-    /// closes `conn` with `reason`.
+    /// closes `conn` with `reason`. The close happens within a second
+    /// whatever the peer does: a peer that stops reading (its flow-control
+    /// window full, the writer stuck) is closed by a timer.
     pub fn close_after_flush(&self, conn: &Connection, reason: DisconnectReason) {
         if self
             .tx
@@ -118,7 +120,14 @@ impl StreamWriter {
             .is_err()
         {
             close(conn, reason);
+            return;
         }
+        let conn = conn.clone();
+        tokio::spawn(async move {
+            tokio::time::sleep(FLUSH_TIMEOUT * 2).await;
+            // A no-op when the writer has closed it already.
+            close(&conn, reason);
+        });
     }
 
     /// Bytes queued and not yet written.
@@ -271,18 +280,23 @@ async fn write_stream(
     mut rx: mpsc::UnboundedReceiver<WriterCmd>,
     backlog: Arc<AtomicUsize>,
 ) {
+    // After a failed write (the peer stopped or reset its stream) the
+    // remaining bytes are dropped, but a queued close still closes.
+    let mut broken = false;
     while let Some(cmd) = rx.recv().await {
         match cmd {
             WriterCmd::Bytes(bytes) => {
                 let len = bytes.len();
-                if send.write_chunk(bytes).await.is_err() {
-                    return;
+                if !broken && send.write_chunk(bytes).await.is_err() {
+                    broken = true;
                 }
                 backlog.fetch_sub(len, Ordering::Relaxed);
             }
             WriterCmd::Close(conn, reason) => {
-                let _ = send.finish();
-                let _ = tokio::time::timeout(FLUSH_TIMEOUT, send.stopped()).await;
+                if !broken {
+                    let _ = send.finish();
+                    let _ = tokio::time::timeout(FLUSH_TIMEOUT, send.stopped()).await;
+                }
                 close(&conn, reason);
                 return;
             }

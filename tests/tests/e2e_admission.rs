@@ -116,7 +116,10 @@ async fn per_address_cap() {
     let ep = crumple_client::client_endpoint(server.local_addr).unwrap();
     let third = crumple_client::connect(&ep, server.local_addr, pin_of(&server)).await;
     assert!(third.is_err(), "a third handshake from one address got in");
-    let sizes = server.reference().bookkeeping.admission;
+    // The reference is published every tick: wait for the one after.
+    let sizes = settled(&server, |b| b.admission.refused[2] > 0)
+        .await
+        .admission;
     assert_eq!(sizes.refused, [0, 0, 1], "{sizes:?}");
     assert_eq!(sizes.pending, 2);
     server.shutdown().await;
@@ -129,19 +132,25 @@ async fn e2e_handshakes_per_address_are_capped() {
         .unwrap();
 }
 
-/// Waits (bounded) until the endpoint has drained the closed connections
-/// down to `open`; the bookkeeping then.
-async fn settled(server: &ServerHandle, open: usize) -> crumple_server::Bookkeeping {
+/// Waits (at most 10 s) until the published bookkeeping satisfies `done`
+/// (it is published once a tick); the bookkeeping then.
+async fn settled(
+    server: &ServerHandle,
+    done: impl Fn(&crumple_server::Bookkeeping) -> bool,
+) -> crumple_server::Bookkeeping {
     let t0 = Instant::now();
     loop {
         let b = server.reference().bookkeeping;
-        if (b.endpoint_connections <= open && b.sessions <= open && b.closing == 0)
-            || t0.elapsed() > Duration::from_secs(10)
-        {
+        if done(&b) || t0.elapsed() > Duration::from_secs(10) {
             return b;
         }
-        tokio::time::sleep(Duration::from_millis(50)).await;
+        tokio::time::sleep(Duration::from_millis(20)).await;
     }
+}
+
+/// The endpoint has drained closed connections down to `open`.
+fn drained(open: usize) -> impl Fn(&crumple_server::Bookkeeping) -> bool {
+    move |b| b.endpoint_connections <= open && b.sessions <= open && b.closing == 0
 }
 
 async fn churn_leaves_bookkeeping_flat() {
@@ -172,7 +181,7 @@ async fn churn_leaves_bookkeeping_flat() {
         r.unwrap();
     }
     let (_, client) = get_in(&server, "holder").await;
-    let before = settled(&server, 1).await;
+    let before = settled(&server, drained(1)).await;
     // The server is full: 5,000 connections refused before their handshake.
     let ep = crumple_client::client_endpoint(addr).unwrap();
     for _ in 0..50 {
@@ -185,7 +194,14 @@ async fn churn_leaves_bookkeeping_flat() {
             assert!(r.unwrap(), "a connection got past a full server");
         }
     }
-    let after = settled(&server, 1).await;
+    let full = Refusal::ALL
+        .iter()
+        .position(|x| *x == Refusal::Full)
+        .unwrap();
+    let after = settled(&server, |b| {
+        drained(1)(b) && b.admission.refused[full] >= 5000
+    })
+    .await;
     let r = server.reference();
     assert_eq!(
         r.closes.get(DisconnectReason::BadToken),
@@ -194,10 +210,6 @@ async fn churn_leaves_bookkeeping_flat() {
         r.closes
     );
     assert_eq!(r.recent_closes.len(), crumple_server::server::RECENT_CLOSES);
-    let full = Refusal::ALL
-        .iter()
-        .position(|x| *x == Refusal::Full)
-        .unwrap();
     assert_eq!(after.admission.refused[full], 5000, "{after:?}");
     // Every per-connection structure is as large as before the flood.
     let shape = |b: &crumple_server::Bookkeeping| {
