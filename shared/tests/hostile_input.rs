@@ -2,9 +2,6 @@
 //! that faces the network (the same harnesses the `fuzz/` targets run, see
 //! `crumple_shared::harness`). Each property must hold for any input: no
 //! panic, typed errors, closed sessions stay closed.
-//!
-//! Inputs that once broke a harness are kept in `REGRESSIONS` below and run
-//! every time.
 
 #![allow(clippy::unwrap_used)] // tests unwrap what they set up
 
@@ -59,6 +56,24 @@ fn near_messages() -> impl Strategy<Value = Vec<u8>> {
         })
 }
 
+/// A frame-harness input: a limit byte, then frames of payloads around
+/// that limit (some over it), then a few stray bytes.
+fn framed_stream() -> impl Strategy<Value = Vec<u8>> {
+    (
+        1u8..32,
+        proptest::collection::vec(proptest::collection::vec(any::<u8>(), 0..160), 0..6),
+        proptest::collection::vec(any::<u8>(), 0..6),
+    )
+        .prop_map(|(limit, payloads, tail)| {
+            let mut v = vec![limit];
+            for p in payloads {
+                v.extend(frame(&p));
+            }
+            v.extend(tail);
+            v
+        })
+}
+
 /// A session script (see `harness`): tagged operations with payloads.
 fn script() -> impl Strategy<Value = Vec<u8>> {
     let op = prop_oneof![
@@ -89,7 +104,10 @@ proptest! {
     }
 
     #[test]
-    fn frame_decoder_yields_the_stream_prefix(bytes in proptest::collection::vec(any::<u8>(), 0..300)) {
+    fn frame_decoder_yields_the_stream_prefix(bytes in prop_oneof![
+        framed_stream(),
+        proptest::collection::vec(any::<u8>(), 0..300),
+    ]) {
         harness::frames(&bytes).unwrap();
     }
 
@@ -119,25 +137,5 @@ proptest! {
     #[test]
     fn client_session_survives_hostile_scripts(s in script()) {
         harness::client_session(&s).unwrap();
-    }
-}
-
-/// Inputs kept from fuzzing runs (each once crashed a target or tripped an
-/// invariant); run on every test run.
-const REGRESSIONS: &[(&str, &[u8])] = &[];
-
-#[test]
-fn fuzz_regressions_stay_fixed() {
-    for (target, bytes) in REGRESSIONS {
-        let r = match *target {
-            "decoders" => harness::decoders(bytes),
-            "frames" => harness::frames(bytes),
-            "auth" => harness::auth_verify(bytes),
-            "server_session" => harness::server_session(world(), bytes),
-            "server_fresh" => harness::server_session_fresh(world(), bytes),
-            "client_session" => harness::client_session(bytes),
-            other => panic!("unknown target {other}"),
-        };
-        r.unwrap();
     }
 }

@@ -36,7 +36,9 @@ async fn replay(policy: DuplicatePolicy) {
     let ann = auth::mint_with_key("old", b"first", "ann", now() + 600).unwrap();
     let first = raw_client(addr, pin, &ann).await.unwrap();
     let second = raw_client(addr, pin, &ann).await;
-    match policy {
+    // Whichever session is left stays open to the end (dropping it would
+    // close it).
+    let _left = match policy {
         DuplicatePolicy::Replace => {
             let second = second.unwrap();
             assert_eq!(
@@ -46,6 +48,7 @@ async fn replay(policy: DuplicatePolicy) {
             // The new session took over; it holds a car (the old one's is free).
             assert!(second.car.is_some());
             assert!(second.conn.close_reason().is_none());
+            second
         }
         DuplicatePolicy::Refuse => {
             match second {
@@ -55,9 +58,10 @@ async fn replay(policy: DuplicatePolicy) {
                 other => panic!("second session of ann: {other:?}"),
             }
             assert!(first.conn.close_reason().is_none());
+            first
         }
         DuplicatePolicy::Allow => unreachable!(),
-    }
+    };
     // Another subject under the other key gets in beside; a token of a
     // key that is not configured does not.
     let bob = auth::mint_with_key("new", b"second", "bob", now() + 600).unwrap();
