@@ -754,8 +754,10 @@ impl ServerState {
                         if let Some(old) = self.clients.get_mut(&other) {
                             old.session.close(DisconnectReason::DuplicateIdentity);
                         }
-                        // Its car is free for the new session now.
+                        // Its car and its slot are the new session's now
+                        // (its transport ends a little later).
                         self.release(other);
+                        self.admission.release(other);
                         self.subjects.remove(&subject);
                     }
                     DuplicatePolicy::Allow => {}

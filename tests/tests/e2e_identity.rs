@@ -31,6 +31,8 @@ async fn replay(policy: DuplicatePolicy) {
     let mut args = test_args();
     args.token_secret = Some("old:first,new:second".to_owned());
     args.duplicate_subject = policy;
+    let slots = 2;
+    args.max_clients = slots;
     let server = crumple_server::start(args).await.unwrap();
     let (addr, pin) = (server.local_addr, pin_of(&server));
     let ann = auth::mint_with_key("old", b"first", "ann", now() + 600).unwrap();
@@ -62,19 +64,19 @@ async fn replay(policy: DuplicatePolicy) {
         }
         DuplicatePolicy::Allow => unreachable!(),
     };
-    // Another subject under the other key gets in beside; a token of a
-    // key that is not configured does not.
-    let bob = auth::mint_with_key("new", b"second", "bob", now() + 600).unwrap();
-    let _bob = raw_client(addr, pin, &bob).await.unwrap();
+    // A token of a key that is not configured does not get in; another
+    // subject under the other key does (the second slot).
     let gone = auth::mint_with_key("older", b"first", "cy", now() + 600).unwrap();
     assert!(matches!(
         raw_client(addr, pin, &gone).await,
         Err(RawError::Closed(c)) if c == code(DisconnectReason::BadToken)
     ));
+    let bob = auth::mint_with_key("new", b"second", "bob", now() + 600).unwrap();
+    let _bob = raw_client(addr, pin, &bob).await.unwrap();
     tokio::time::sleep(Duration::from_millis(100)).await;
     let r = server.reference();
-    assert_eq!(r.clients, 2);
-    assert_eq!(r.bookkeeping.subjects, 2);
+    assert_eq!(r.clients, slots);
+    assert_eq!(r.bookkeeping.subjects, slots as usize);
     assert_eq!(r.closes.get(DisconnectReason::DuplicateIdentity), 1);
     server.shutdown().await;
 }
