@@ -7,6 +7,7 @@
 #
 #   scripts/soak.sh [MINUTES]
 #
+# SOAK_CARS sets the arena size (default 8).
 # Builds the release binaries unless CRUMPLE_BIN_DIR names a directory that
 # holds crumple-server and crumple-client. Needs python3 for the report.
 set -euo pipefail
@@ -22,7 +23,7 @@ if [ -z "$bin" ]; then
 fi
 
 "$bin/crumple-server" --bind 127.0.0.1:0 --metrics-bind 127.0.0.1:0 \
-  --cars 8 --max-clients 32 --log warn --log-format json \
+  --cars "${SOAK_CARS:-8}" --max-clients 32 --log warn --log-format json \
   >"$work/server.out" 2>"$work/server.err" &
 server_pid=$!
 cleanup() { kill "$server_pid" 2>/dev/null || true; }
@@ -91,9 +92,11 @@ buckets = sorted(
 )
 count = last.get('crumple_tick_seconds_count{phase="total"}', 0.0)
 def pct(p):
+    # The upper bound of the bucket holding the p-quantile, seconds
+    # ("+Inf": over the largest bucket, 50 ms).
     for le, c in buckets:
         if c >= p * count:
-            return le
+            return "+Inf" if le == float("inf") else le
     return None
 problems, bots = [], 0
 for f in sorted(glob.glob(os.path.join(work, "bots-*.json"))):
