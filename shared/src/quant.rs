@@ -46,7 +46,11 @@ impl QDisp {
     /// Whether every component lies within ±[`DISP_LIMIT_Q`] (what a decoder
     /// must check before trusting a value from the network).
     pub fn is_in_range(self) -> bool {
-        self.0.iter().all(|c| c.abs() <= DISP_LIMIT_Q)
+        // Not `abs()`: `i32::MIN.abs()` overflows (a panic in debug builds,
+        // `i32::MIN` itself, so "in range", in release ones).
+        self.0
+            .iter()
+            .all(|c| (-DISP_LIMIT_Q..=DISP_LIMIT_Q).contains(c))
     }
 }
 

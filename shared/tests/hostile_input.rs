@@ -139,3 +139,44 @@ proptest! {
         harness::client_session(&s).unwrap();
     }
 }
+
+/// Inputs the fuzz targets found (each crashed its target before its fix);
+/// they run on every test run.
+const REGRESSIONS: &[(&str, &[u8])] = &[
+    // client_session: a Damage datagram carrying a displacement component of
+    // i32::MIN; `QDisp::is_in_range` took its `abs()`, which overflows (a
+    // panic in debug builds; in release builds i32::MIN passed as in range).
+    (
+        "client_session",
+        &[
+            0x9d, 0x61, 0x04, 0x32, 0x01, 0x9d, 0x61, 0x04, 0x33, 0x01, 0x9d, 0x04, 0x61, 0x9d,
+            0xfc, 0xff, 0xff, 0xff, 0xff, 0x61, 0x04, 0x32, 0x00, 0x61, 0x61, 0x00, 0x01, 0x00,
+            0x32,
+        ],
+    ),
+];
+
+#[test]
+fn fuzz_regressions_stay_fixed() {
+    for (target, bytes) in REGRESSIONS {
+        let r = match *target {
+            "decoders" => harness::decoders(bytes),
+            "frames" => harness::frames(bytes),
+            "auth_verify" => harness::auth_verify(bytes),
+            "server_session" => harness::server_session(world(), bytes),
+            "server_session_fresh" => harness::server_session_fresh(world(), bytes),
+            "client_session" => harness::client_session(bytes),
+            other => panic!("unknown target {other}"),
+        };
+        r.unwrap();
+    }
+}
+
+#[test]
+fn displacements_at_the_integer_limits_are_out_of_range() {
+    use crumple_shared::quant::{QDisp, DISP_LIMIT_Q};
+    assert!(!QDisp([i32::MIN, 0, 0]).is_in_range());
+    assert!(!QDisp([0, i32::MAX, 0]).is_in_range());
+    assert!(!QDisp([0, 0, -DISP_LIMIT_Q - 1]).is_in_range());
+    assert!(QDisp([-DISP_LIMIT_Q, DISP_LIMIT_Q, 0]).is_in_range());
+}
