@@ -23,7 +23,7 @@ if [ -z "$bin" ]; then
 fi
 
 "$bin/crumple-server" --bind 127.0.0.1:0 --metrics-bind 127.0.0.1:0 \
-  --cars "${SOAK_CARS:-8}" --max-clients 32 --log warn --log-format json \
+  --cars "${SOAK_CARS:-8}" --max-clients 32 --ai-duty 10,20 --log warn --log-format json \
   >"$work/server.out" 2>"$work/server.err" &
 server_pid=$!
 cleanup() { kill "$server_pid" 2>/dev/null || true; }
@@ -57,14 +57,18 @@ print(json.dumps({"t": int(sys.argv[3]), "rss_kb": int(sys.argv[2]), "metrics": 
 EOF
 }
 
-# Churn: a wave of 4 bots every 15 s (each drives 20 s, one late joiner
-# after 10 s), so at most two waves overlap.
+# Churn: a wave of 4 bots every 30 s (each drives 16 s, settles 4 s, one
+# late joiner after 10 s), on an absolute schedule so waves never overlap.
+# The AI drives the first 10 s of every 30 s (--ai-duty 10,20) and brakes
+# after: every wave ends on a settled world, so its bots must agree exactly.
+start=$(date +%s)
 while [ "$(date +%s)" -lt "$end" ]; do
-  wave=$((wave + 1))
   "$bin/crumple-client" bot --server "$addr" --cert-sha256 "$fp" --bots 4 \
-    --seconds 20 --late-join-after 10 --seed "$wave" \
+    --seconds 20 --settle-s 4 --late-join-after 10 --seed "$((wave + 1))" \
     --report "$work/bots-$wave.json" >/dev/null 2>>"$work/bots.err" &
-  for _ in 1 2 3; do
+  wave=$((wave + 1))
+  next=$((start + wave * 30))
+  while [ "$(date +%s)" -lt "$next" ]; do
     sample
     sleep 5
   done
