@@ -98,7 +98,7 @@ fn lab(args: &[&str], out: &std::path::Path) -> serde_json::Value {
 /// `crush --quick` over the embedded car and every cached Trigger Rally car
 /// (one material table): every car meets every target.
 #[test]
-#[ignore = "issue 7 open: pitch past 45° at 56-100 km/h, crush and deceleration spread across N, scene targets (slide front, rolled roof, Fox car-car 0.68), Evo energy growth at 300 km/h"]
+#[ignore = "issue 7 open: crush and peak deceleration spread across N (lod_crush_5pct, decel_10pct), the Cordo keeps 1.3 mm at 5 km/h"]
 fn every_car_meets_the_crash_targets_with_one_material_table() {
     let dir = tempfile::tempdir().unwrap();
     let v = lab(&["crush", "--quick"], dir.path());
@@ -124,7 +124,7 @@ fn every_car_meets_the_crash_targets_with_one_material_table() {
 /// `scenes --quick` over every car: car-car vs wall, the slide and the
 /// rollover meet their targets.
 #[test]
-#[ignore = "issue 7 open: pitch past 45° at 56-100 km/h, crush and deceleration spread across N, scene targets (slide front, rolled roof, Fox car-car 0.68), Evo energy growth at 300 km/h"]
+#[ignore = "issue 7 open: a rolled roof ends pushed up, not dented; the slide's front crush exceeds 2 cm; the Cordo bodies do not roll off the ramp"]
 fn every_car_meets_the_scene_targets() {
     let dir = tempfile::tempdir().unwrap();
     let v = lab(&["scenes", "--quick"], dir.path());
@@ -146,7 +146,6 @@ fn every_car_meets_the_scene_targets() {
 /// `stability --quick` on every cached car: XPBD is stable at the server's
 /// tick (1/60 s) in every case.
 #[test]
-#[ignore = "issue 7 open: pitch past 45° at 56-100 km/h, crush and deceleration spread across N, scene targets (slide front, rolled roof, Fox car-car 0.68), Evo energy growth at 300 km/h"]
 fn xpbd_is_stable_at_the_tick_on_every_car() {
     let mut unstable = Vec::new();
     for path in crumple_lab::fleet::trigger_rally_paths().unwrap() {
