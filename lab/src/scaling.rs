@@ -11,11 +11,15 @@
 //! to 900k vertices (a subdivision level that overshoots a target by more
 //! than 10 % is truncated to its first `target` vertices and the triangles
 //! among them: the cost per vertex is what is measured), 60 control points,
-//! k = 8, alpha = 4, positions only. Full rebuild and an incremental one
-//! after a 3-point dent (best of 5 each), against a memory copy of the same
-//! bytes the full kernel reads and writes (`bytes_per_vertex` of the weights
-//! plus the rest position read and the accumulator and position written,
-//! 68 B per vertex for k = 8), measured in the same run.
+//! k = 8, alpha = 4. Full rebuild (one thread and all cores), with and
+//! without normals, and an incremental one after a 3-point dent (positions,
+//! and positions with normals), each warm, best of 7, against two bandwidth
+//! references for exactly the bytes the full kernel reads and writes
+//! (`Skinner::kernel_bytes_per_vertex`: packed weights and rest position
+//! read, position written, 48 B per vertex for k = 8): a warm memcpy of half
+//! of them (reads half, writes half) and a STREAM triad over three arrays of
+//! a third each, both measured before and after the kernel in the same run
+//! (the best of the two brackets).
 
 use std::hint::black_box;
 use std::sync::Arc;
@@ -125,20 +129,74 @@ struct SkinRow {
     vertices: usize,
     bytes_per_vertex: usize,
     full_ms: f64,
+    full_threads_ms: f64,
     incremental_ms: f64,
     incremental_vertices: u32,
+    incremental_normals_ms: f64,
+    incremental_normals: u32,
+    full_normals_ms: f64,
     copy_ms: f64,
+    triad_ms: f64,
+}
+
+/// Threads of the multi-threaded full rebuild (the machine's cores).
+fn skin_threads() -> usize {
+    std::thread::available_parallelism().map_or(1, |n| n.get())
+}
+
+/// Best of `REPS` runs after one warm-up run (pages touched, caches and
+/// branch predictors warm).
+const REPS: u32 = 7;
+
+fn warm_best(mut f: impl FnMut()) -> f64 {
+    f();
+    best_of(REPS, f)
+}
+
+/// The memory-bandwidth references for a kernel that moves `bytes` in
+/// total (reads plus writes): a copy of `bytes / 2` (reads half, writes
+/// half) and a STREAM triad `a = b + s·c` over three `f64` arrays of
+/// `bytes / 3` each; buffers filled before timing, warm, best of [`REPS`].
+fn bandwidth_ms(bytes: usize) -> (f64, f64) {
+    let half = bytes / 2;
+    let src = vec![1u8; half];
+    let mut dst = vec![0u8; half];
+    let copy = warm_best(|| {
+        dst.copy_from_slice(black_box(&src));
+        black_box(&dst);
+    });
+    let len = bytes / 3 / size_of::<f64>();
+    let b = vec![1.0f64; len];
+    let c = vec![2.0f64; len];
+    let mut a = vec![0.0f64; len];
+    let s = black_box(3.0f64);
+    let triad = warm_best(|| {
+        for ((a, b), c) in a.iter_mut().zip(&b).zip(&c) {
+            *a = b + s * c;
+        }
+        black_box(&a);
+    });
+    (copy * 1e3, triad * 1e3)
 }
 
 fn skin_row(mesh: &RenderMesh, control: &[Vec3]) -> Result<SkinRow, LabError> {
     let w = SkinWeights::compute(control, &mesh.positions, &SkinParams::default())?;
-    let bpv = w.bytes_per_vertex() + 3 * size_of::<Vec3>();
     let nv = mesh.positions.len();
+    let mut with_normals = Skinner::new(mesh, w.clone())?;
     let mut s = Skinner::positions_only(mesh, w)?;
+    let bpv = s.kernel_bytes_per_vertex();
     let disp = displacements(control.len(), 2000);
-    let full = best_of(5, || {
+    // The references first, then the kernel, then the references again:
+    // the best of both brackets the kernel's run.
+    let (copy0, triad0) = bandwidth_ms(bpv * nv);
+    let full = warm_best(|| {
         let _ = s.rebuild_full(black_box(&disp));
     });
+    let threads = skin_threads();
+    let full_threads = warm_best(|| {
+        let _ = s.rebuild_full_threaded(black_box(&disp), threads);
+    });
+    let (copy1, triad1) = bandwidth_ms(bpv * nv);
     let mut dented = disp.clone();
     for i in [0usize, 1, 5] {
         if let Some(d) = dented.get_mut(i) {
@@ -148,26 +206,35 @@ fn skin_row(mesh: &RenderMesh, control: &[Vec3]) -> Result<SkinRow, LabError> {
     }
     let mut stats = s.update(&dented)?;
     let mut flip = false;
-    let inc = best_of(5, || {
+    let inc = best_of(REPS, || {
         flip = !flip;
         if let Ok(st) = s.update(black_box(if flip { &disp } else { &dented })) {
             stats = st;
         }
     });
-    let half = bpv * nv / 2;
-    let src = vec![1u8; half];
-    let mut dst = vec![0u8; half];
-    let copy = best_of(5, || {
-        dst.copy_from_slice(black_box(&src));
-        black_box(&dst);
+    let full_normals = warm_best(|| {
+        let _ = with_normals.rebuild_full(black_box(&disp));
+    });
+    let mut nstats = with_normals.update(&dented)?;
+    let mut flip = false;
+    let inc_normals = best_of(REPS, || {
+        flip = !flip;
+        if let Ok(st) = with_normals.update(black_box(if flip { &disp } else { &dented })) {
+            nstats = st;
+        }
     });
     Ok(SkinRow {
         vertices: nv,
         bytes_per_vertex: bpv,
         full_ms: full * 1e3,
+        full_threads_ms: full_threads * 1e3,
         incremental_ms: inc * 1e3,
         incremental_vertices: stats.vertices_moved,
-        copy_ms: copy * 1e3,
+        incremental_normals_ms: inc_normals * 1e3,
+        incremental_normals: nstats.normals_recomputed,
+        full_normals_ms: full_normals * 1e3,
+        copy_ms: copy0.min(copy1),
+        triad_ms: triad0.min(triad1),
     })
 }
 
@@ -211,7 +278,12 @@ pub fn run(opts: &RunOptions) -> Result<Value, LabError> {
         "incremental_ms",
         "incremental_vertices",
         "copy_same_bytes_ms",
+        "triad_same_bytes_ms",
         "full_over_copy",
+        "full_threads_ms",
+        "full_normals_ms",
+        "incremental_normals_ms",
+        "incremental_normals",
     ]);
     let mut skin_rows = Vec::new();
     for &target in &sizes {
@@ -224,7 +296,12 @@ pub fn run(opts: &RunOptions) -> Result<Value, LabError> {
             f(row.incremental_ms),
             row.incremental_vertices.to_string(),
             f(row.copy_ms),
+            f(row.triad_ms),
             f(row.full_ms / row.copy_ms),
+            f(row.full_threads_ms),
+            f(row.full_normals_ms),
+            f(row.incremental_normals_ms),
+            row.incremental_normals.to_string(),
         ]);
         skin_rows.push(row);
         pb.inc(1);
@@ -317,12 +394,24 @@ pub fn run(opts: &RunOptions) -> Result<Value, LabError> {
             "incremental_ms": round(r.incremental_ms, 3),
             "incremental_vertices": r.incremental_vertices,
             "copy_ms": round(r.copy_ms, 3),
+            "triad_ms": round(r.triad_ms, 3),
+            "full_threads_ms": round(r.full_threads_ms, 3),
+            "full_normals_ms": round(r.full_normals_ms, 3),
+            "incremental_normals_ms": round(r.incremental_normals_ms, 3),
+            "incremental_normals": r.incremental_normals,
         })).collect::<Vec<_>>(),
         "skin_vertices_900k": big.vertices,
         "skin_kernel_bytes_per_vertex": big.bytes_per_vertex,
         "skin_full_900k_ms": round(big.full_ms, 3),
         "skin_incremental_900k_ms": round(big.incremental_ms, 3),
         "skin_copy_900k_ms": round(big.copy_ms, 3),
+        "skin_triad_900k_ms": round(big.triad_ms, 3),
         "skin_ratio_to_bandwidth_900k": round(big.full_ms / big.copy_ms, 2),
+        "skin_ratio_to_triad_900k": round(big.full_ms / big.triad_ms, 2),
+        "skin_threads": skin_threads(),
+        "skin_full_threads_900k_ms": round(big.full_threads_ms, 3),
+        "skin_full_normals_900k_ms": round(big.full_normals_ms, 3),
+        "skin_incremental_normals_900k_ms": round(big.incremental_normals_ms, 3),
+        "skin_incremental_900k_vertices": big.incremental_vertices,
     }))
 }

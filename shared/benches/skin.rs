@@ -10,18 +10,11 @@ use std::hint::black_box;
 
 use criterion::{criterion_group, criterion_main, Criterion, SamplingMode, Throughput};
 use crumple_shared::quant::QDisp;
-use crumple_shared::skin::{Influence, SkinParams, SkinWeights, Skinner};
-use glam::Vec3;
+use crumple_shared::skin::{SkinParams, SkinWeights, Skinner};
 use skin_support::{car_setup, Lcg};
 
 /// 6 * 388^2 = 903,264 vertices.
 const GRID: u32 = 387;
-
-/// Bytes the full positions kernel reads and writes per vertex with k = 8:
-/// reads 8 influences (4 B each) and the rest position (12 B), writes the
-/// accumulator (12 B) and the position (12 B). The 60 displacements (720 B)
-/// stay in L1.
-const KERNEL_BYTES_PER_VERTEX: usize = 8 * size_of::<Influence>() + 2 * size_of::<Vec3>() + 12;
 
 fn bench(c: &mut Criterion) {
     let (mesh, cps) = car_setup(GRID);
@@ -41,16 +34,24 @@ fn bench(c: &mut Criterion) {
         Ok(w) => w,
         Err(e) => panic!("{e}"),
     };
-    let kernel_bytes = (KERNEL_BYTES_PER_VERTEX * nv) as u64;
-
-    let mut g = c.benchmark_group("skin_full");
-    g.throughput(Throughput::Bytes(kernel_bytes));
     let mut pos_only = match Skinner::positions_only(&mesh, weights.clone()) {
         Ok(s) => s,
         Err(e) => panic!("{e}"),
     };
+    // Bytes the full positions kernel reads and writes per vertex (packed
+    // weights and rest position read, position written; 48 B for k = 8).
+    // The 60 displacements stay in L1.
+    let bytes_per_vertex = pos_only.kernel_bytes_per_vertex();
+    let kernel_bytes = (bytes_per_vertex * nv) as u64;
+
+    let mut g = c.benchmark_group("skin_full");
+    g.throughput(Throughput::Bytes(kernel_bytes));
     g.bench_function("positions_900k_60cp_k8", |b| {
         b.iter(|| pos_only.rebuild_full(black_box(&disp)))
+    });
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    g.bench_function("positions_900k_60cp_k8_all_cores", |b| {
+        b.iter(|| pos_only.rebuild_full_threaded(black_box(&disp), threads))
     });
     let mut full = match Skinner::new(&mesh, weights.clone()) {
         Ok(s) => s,
@@ -88,7 +89,7 @@ fn bench(c: &mut Criterion) {
     };
     eprintln!(
         "skin bench: {nv} vertices, {} control points, k = {}; weights {} B/vertex; \
-         full kernel {KERNEL_BYTES_PER_VERTEX} B/vertex read+written; \
+         full kernel {bytes_per_vertex} B/vertex read+written; \
          one dent: {stats:?}",
         cps.len(),
         weights.influences_per_vertex(),

@@ -12,14 +12,17 @@
 //!   IEEE add per axis at the end, plus deterministic vertex normals; a full
 //!   rebuild ([`Skinner::rebuild_full`]) or an incremental one
 //!   ([`Skinner::update`]) that touches only the vertices the changed control
-//!   points influence, with bit-identical results; and a [`Skinner::digest`].
+//!   points influence, with bit-identical results; a full rebuild on scoped
+//!   threads ([`Skinner::rebuild_full_threaded`]), also bit-identical; and a
+//!   [`Skinner::digest`].
 //!
 //! What it does not do: no dynamics (see `solver`), no quantisation of the
 //! control points (see `quant`), no rotation of normals by the deformation
 //! (normals are recomputed from the deformed positions), no dual-quaternion
-//! or other smooth skinning, no threads, no I/O, no clock, no randomness.
+//! or other smooth skinning, no I/O, no clock, no randomness.
 
 mod error;
+mod kernel;
 mod params;
 mod skinner;
 mod weights;

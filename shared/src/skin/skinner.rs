@@ -3,13 +3,14 @@
 
 use glam::Vec3;
 
-use super::{Influence, SkinError, SkinWeights, WEIGHT_BITS};
+use super::kernel::{Packed, Table};
+use super::{SkinError, SkinWeights};
 use crate::digest::{Digest, Digester};
 use crate::mesh::normals::{
     face_normal, face_normals_into, vertex_normal_from_faces, VertexTriangles,
 };
 use crate::mesh::RenderMesh;
-use crate::quant::{QDisp, DISP_QUANTUM_M};
+use crate::quant::QDisp;
 
 /// What one incremental [`Skinner::update`] did.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -25,45 +26,90 @@ pub struct UpdateStats {
     pub normals_recomputed: u32,
 }
 
-/// A skinned mesh: rest data, weights, the integer accumulators and the
-/// displacements of the last build, and the deformed positions and normals.
+/// A skinned mesh: rest data, the packed weights, the displacements of the
+/// last build, and the deformed positions and normals.
 ///
 /// Position of vertex `j`: `acc_j = sum_i w_ij * d_i` exactly in `i32`
-/// (weights sum to 2^15 and `|d| <= 2^15`, so `|acc| <= 2^30`); the
+/// (weights sum to 2^15 and `|d| <= 2^12`, so `|acc| <= 2^27`); the
 /// displacement in quanta is `(acc_j + 2^14) >> 15` (round half up); then
 /// `v'_j = v_j + units * DISP_QUANTUM_M`, one IEEE `f32` add per axis (the
 /// product is exact). Normals are [`crate::mesh::normals`] of the deformed
 /// positions. Only integer arithmetic and IEEE basic operations in a fixed
 /// order are used (no FMA, no transcendentals, no glam arithmetic), so the
-/// result is the same bits on every machine and build, and an incremental
-/// update gives exactly what a full rebuild of the same displacements gives.
+/// result is the same bits on every machine and build (SIMD or
+/// `scalar-math`: two code paths, see `kernel`), and an incremental update
+/// recomputes each moved vertex with the same function a full rebuild uses.
 ///
-/// Memory per vertex (k = 8): 32 B forward weights, ~48 B inverted index
-/// (6 B per non-zero influence), 12 B rest position, 12 B accumulator,
-/// 12 B position, 12 B normal, 12 B scratch stamps, plus ~24 B face normals
-/// and the vertex-triangle incidence when normals are on.
+/// Memory per vertex (k = 8, at most 256 control points): 24 B packed
+/// weights (`u8` index and `i16` weight per slot), ~48 B inverted index
+/// (the `SkinWeights` kept for [`Skinner::weights`] and incremental updates),
+/// 12 B rest position, 12 B position, 12 B normal, plus ~24 B face normals
+/// and the vertex-triangle incidence when normals are on. The full kernel
+/// reads 36 B and writes 12 B per vertex ([`Skinner::kernel_bytes_per_vertex`]);
+/// no accumulator is stored.
 #[derive(Clone, Debug)]
 pub struct Skinner {
     rest: Vec<Vec3>,
     triangles: Vec<[u32; 3]>,
     incidence: VertexTriangles,
     weights: SkinWeights,
-    acc: Vec<[i32; 3]>,
+    packed: Packed,
     disp: Vec<QDisp>,
-    /// `disp` packed for the full kernel.
-    table: Vec<[i64; 2]>,
+    /// `disp` in the kernel's forms.
+    table: Table,
     positions: Vec<Vec3>,
     normals: Vec<Vec3>,
     faces: Vec<[f32; 3]>,
     with_normals: bool,
     // Scratch for incremental updates (reused; no per-update allocation
-    // once grown).
-    epoch: u32,
-    vert_stamp: Vec<u32>,
-    tri_stamp: Vec<u32>,
-    normal_stamp: Vec<u32>,
-    touched: Vec<u32>,
-    touched_tris: Vec<u32>,
+    // once grown): vertices moved, triangles touched, normals to redo.
+    moved: Marks,
+    tris: Marks,
+    renormal: Marks,
+}
+
+/// A set of indices that is cleared in time proportional to what was put
+/// in it and drained in ascending order (so the memory it points into is
+/// walked forwards).
+#[derive(Clone, Debug, Default)]
+struct Marks {
+    bits: Vec<u64>,
+    words: Vec<u32>,
+}
+
+impl Marks {
+    fn new(len: usize) -> Self {
+        Self {
+            bits: vec![0; len.div_ceil(64)],
+            words: Vec::new(),
+        }
+    }
+
+    /// Adds `i`; whether it was new.
+    #[inline]
+    fn insert(&mut self, i: u32) -> bool {
+        let (w, b) = ((i / 64) as usize, i % 64);
+        let word = &mut self.bits[w];
+        if *word == 0 {
+            self.words.push(w as u32);
+        }
+        let new = *word & (1 << b) == 0;
+        *word |= 1 << b;
+        new
+    }
+
+    /// Calls `f` on every index, ascending, and empties the set.
+    fn drain(&mut self, mut f: impl FnMut(u32)) {
+        self.words.sort_unstable();
+        for &w in &self.words {
+            let mut word = std::mem::take(&mut self.bits[w as usize]);
+            while word != 0 {
+                f(w * 64 + word.trailing_zeros());
+                word &= word - 1;
+            }
+        }
+        self.words.clear();
+    }
 }
 
 impl Skinner {
@@ -116,25 +162,28 @@ impl Skinner {
         let zeros = vec![QDisp::ZERO; weights.control_count()];
         let mut s = Self {
             rest: mesh.positions.clone(),
-            tri_stamp: vec![0; triangles.len()],
-            normal_stamp: vec![0; if with_normals { nv } else { 0 }],
+            moved: Marks::new(nv),
+            tris: Marks::new(triangles.len()),
+            renormal: Marks::new(if with_normals { nv } else { 0 }),
             triangles,
             incidence,
-            acc: vec![[0; 3]; nv],
+            packed: Packed::new(&weights),
             disp: zeros.clone(),
-            table: vec![[0; 2]; zeros.len()],
+            table: Table::new(zeros.len()),
             positions: vec![Vec3::ZERO; nv],
             normals,
             faces,
             with_normals,
-            epoch: 0,
-            vert_stamp: vec![0; nv],
-            touched: Vec::new(),
-            touched_tris: Vec::new(),
             weights,
         };
         s.rebuild_full(&zeros)?;
         Ok(s)
+    }
+
+    /// Bytes the full positions kernel reads and writes per vertex (packed
+    /// weights and rest position read, position written).
+    pub fn kernel_bytes_per_vertex(&self) -> usize {
+        self.packed.kernel_bytes_per_vertex()
     }
 
     /// Recomputes every vertex from `disp` (one entry per control point).
@@ -142,109 +191,118 @@ impl Skinner {
     /// # Errors
     /// Wrong length or an out-of-range displacement; nothing changes then.
     pub fn rebuild_full(&mut self, disp: &[QDisp]) -> Result<(), SkinError> {
+        self.rebuild_full_threaded(disp, 1)
+    }
+
+    /// [`Skinner::rebuild_full`] on up to `threads` threads (scoped; each
+    /// takes one contiguous range of vertices, then of triangles, then of
+    /// vertex normals). Every vertex, face and normal is computed by the
+    /// same function from the same inputs as on one thread, so the result is
+    /// bit-identical for any `threads`.
+    ///
+    /// # Errors
+    /// Wrong length or an out-of-range displacement; nothing changes then.
+    pub fn rebuild_full_threaded(
+        &mut self,
+        disp: &[QDisp],
+        threads: usize,
+    ) -> Result<(), SkinError> {
         self.check(disp)?;
         self.disp.copy_from_slice(disp);
-        for (t, &d) in self.table.iter_mut().zip(disp) {
-            *t = pack(d);
-        }
-        let infl = self.weights.influences();
-        let k = self.weights.influences_per_vertex();
-        let (d, r, a, o) = (
-            &self.table[..],
-            &self.rest[..],
-            &mut self.acc[..],
-            &mut self.positions[..],
-        );
-        match k {
-            4 => full_kernel::<4>(infl, d, r, a, o),
-            6 => full_kernel::<6>(infl, d, r, a, o),
-            8 => full_kernel::<8>(infl, d, r, a, o),
-            12 => full_kernel::<12>(infl, d, r, a, o),
-            16 => full_kernel::<16>(infl, d, r, a, o),
-            _ => full_kernel_dyn(k, infl, d, r, a, o),
-        }
+        self.table.set_all(disp);
+        let threads = threads.max(1);
+        let (packed, table, rest) = (&self.packed, &self.table, &self.rest[..]);
+        par_chunks(&mut self.positions, threads, |first, out| {
+            packed.skin_range(table, rest, first, out);
+        });
         if self.with_normals {
-            face_normals_into(&self.positions, &self.triangles, &mut self.faces);
-            for (v, n) in self.normals.iter_mut().enumerate() {
-                *n = vertex_normal_from_faces(&self.faces, &self.incidence, v);
-            }
+            let (positions, triangles) = (&self.positions[..], &self.triangles[..]);
+            par_chunks(&mut self.faces, threads, |first, out| {
+                face_normals_into(positions, &triangles[first..first + out.len()], out);
+            });
+            let (faces, incidence) = (&self.faces[..], &self.incidence);
+            par_chunks(&mut self.normals, threads, |first, out| {
+                for (j, n) in out.iter_mut().enumerate() {
+                    *n = vertex_normal_from_faces(faces, incidence, first + j);
+                }
+            });
         }
         Ok(())
     }
 
     /// Brings the mesh to `disp` touching only what changed since the last
-    /// build: for each control point whose displacement differs, adds
-    /// `w * (d_new - d_old)` to the accumulators of the vertices it
-    /// influences (exact integer arithmetic, so order does not matter), then
-    /// recomputes those vertices' positions and the normals of their 1-ring.
-    /// The result is bit-identical to [`Skinner::rebuild_full`] of `disp`.
+    /// build: every vertex with a non-zero weight on a control point whose
+    /// displacement differs is recomputed (ascending vertex order, with the
+    /// full kernel's own per-vertex function), then the face normals of the
+    /// triangles around them and the vertex normals of those triangles'
+    /// corners. The result is bit-identical to [`Skinner::rebuild_full`] of
+    /// `disp`, and the cost is proportional to the vertices moved.
     ///
     /// # Errors
     /// Wrong length or an out-of-range displacement; nothing changes then.
     pub fn update(&mut self, disp: &[QDisp]) -> Result<UpdateStats, SkinError> {
         self.check(disp)?;
-        let epoch = self.next_epoch();
-        self.touched.clear();
         let mut stats = UpdateStats::default();
         for (i, (new, old)) in disp.iter().zip(self.disp.iter_mut()).enumerate() {
             if new == old {
                 continue;
             }
             stats.changed_points += 1;
-            // |new - old| <= 2^16 per axis. w * delta may exceed i32 and the
-            // running sum may transiently leave i32, but the final value is
-            // the exact sum (|acc| <= 2^30), so wrapping (mod 2^32)
-            // arithmetic lands on it exactly.
-            let delta = [
-                new.0[0].wrapping_sub(old.0[0]),
-                new.0[1].wrapping_sub(old.0[1]),
-                new.0[2].wrapping_sub(old.0[2]),
-            ];
-            let (verts, ws) = self.weights.influenced_by(i);
-            for (&v, &w) in verts.iter().zip(ws) {
-                let vi = v as usize;
-                let w = i32::from(w);
-                let a = &mut self.acc[vi];
-                a[0] = a[0].wrapping_add(w.wrapping_mul(delta[0]));
-                a[1] = a[1].wrapping_add(w.wrapping_mul(delta[1]));
-                a[2] = a[2].wrapping_add(w.wrapping_mul(delta[2]));
-                let st = &mut self.vert_stamp[vi];
-                if *st != epoch {
-                    *st = epoch;
-                    self.touched.push(v);
-                }
-            }
             *old = *new;
+            self.table.set(i, *new);
+            for &v in self.weights.influenced_by(i).0 {
+                self.moved.insert(v);
+            }
         }
-        for &v in &self.touched {
+        // Moved vertices in ascending runs, each skinned by the full kernel.
+        let (packed, table, rest) = (&self.packed, &self.table, &self.rest);
+        let positions = &mut self.positions;
+        let with_normals = self.with_normals;
+        let (incidence, tris) = (&self.incidence, &mut self.tris);
+        let mut moved = 0u32;
+        let mut run: Option<(usize, usize)> = None;
+        let mut flush = |(a, b): (usize, usize)| {
+            packed.skin_range(table, rest, a, &mut positions[a..b]);
+        };
+        self.moved.drain(|v| {
             let vi = v as usize;
-            self.positions[vi] = place(self.rest[vi], self.acc[vi]);
+            moved += 1;
+            run = match run {
+                Some((a, b)) if b == vi => Some((a, vi + 1)),
+                Some(r) => {
+                    flush(r);
+                    Some((vi, vi + 1))
+                }
+                None => Some((vi, vi + 1)),
+            };
+            if with_normals {
+                for &t in incidence.of(vi) {
+                    tris.insert(t);
+                }
+            }
+        });
+        if let Some(r) = run {
+            flush(r);
         }
-        stats.vertices_moved = self.touched.len() as u32;
+        stats.vertices_moved = moved;
         if self.with_normals {
-            self.touched_tris.clear();
-            for &v in &self.touched {
-                for &t in self.incidence.of(v as usize) {
-                    let st = &mut self.tri_stamp[t as usize];
-                    if *st != epoch {
-                        *st = epoch;
-                        self.touched_tris.push(t);
-                        self.faces[t as usize] =
-                            face_normal(&self.positions, self.triangles[t as usize]);
-                    }
+            let (faces, triangles, renormal) =
+                (&mut self.faces, &self.triangles, &mut self.renormal);
+            let positions = &self.positions;
+            self.tris.drain(|t| {
+                let tri = triangles[t as usize];
+                faces[t as usize] = face_normal(positions, tri);
+                for v in tri {
+                    renormal.insert(v);
                 }
-            }
-            for &t in &self.touched_tris {
-                for v in self.triangles[t as usize] {
-                    let st = &mut self.normal_stamp[v as usize];
-                    if *st != epoch {
-                        *st = epoch;
-                        self.normals[v as usize] =
-                            vertex_normal_from_faces(&self.faces, &self.incidence, v as usize);
-                        stats.normals_recomputed += 1;
-                    }
-                }
-            }
+            });
+            let (faces, normals) = (&self.faces, &mut self.normals);
+            let mut count = 0u32;
+            self.renormal.drain(|v| {
+                normals[v as usize] = vertex_normal_from_faces(faces, incidence, v as usize);
+                count += 1;
+            });
+            stats.normals_recomputed = count;
         }
         Ok(stats)
     }
@@ -309,94 +367,23 @@ impl Skinner {
         }
         Ok(())
     }
-
-    fn next_epoch(&mut self) -> u32 {
-        if self.epoch == u32::MAX {
-            self.vert_stamp.fill(0);
-            self.tri_stamp.fill(0);
-            self.normal_stamp.fill(0);
-            self.epoch = 0;
-        }
-        self.epoch += 1;
-        self.epoch
-    }
 }
 
-/// Rounded shift of an accumulator to displacement quanta, in metres (exact).
-#[inline(always)]
-fn metres(acc: i32) -> f32 {
-    ((acc + (1 << (WEIGHT_BITS - 1))) >> WEIGHT_BITS) as f32 * DISP_QUANTUM_M
-}
-
-#[inline(always)]
-fn place(rest: Vec3, acc: [i32; 3]) -> Vec3 {
-    Vec3::new(
-        rest.x + metres(acc[0]),
-        rest.y + metres(acc[1]),
-        rest.z + metres(acc[2]),
-    )
-}
-
-/// Packs a displacement for the kernel: `x + y * 2^32` (one `i64`, so one
-/// multiply scales both axes) and `z`. Because every partial sum of
-/// `w * x` and `w * y` stays within ±2^30, `sum w * packed` is exactly
-/// `ax + ay * 2^32` and both halves can be recovered (see [`unpack`]).
-#[inline(always)]
-fn pack(d: QDisp) -> [i64; 2] {
-    let [x, y, z] = d.0;
-    [i64::from(x).wrapping_add(i64::from(y) << 32), i64::from(z)]
-}
-
-/// Splits `ax + ay * 2^32` back into `(ax, ay)`.
-#[inline(always)]
-fn unpack(xy: i64) -> (i32, i32) {
-    let ax = xy as i32;
-    let ay = (xy.wrapping_sub(i64::from(ax)) >> 32) as i32;
-    (ax, ay)
-}
-
-/// One vertex of the full kernel: the exact integer sum of its influences,
-/// kept as its accumulator, and its position.
-#[inline(always)]
-fn skin_vertex(ch: &[Influence], table: &[[i64; 2]], r: Vec3, a: &mut [i32; 3], o: &mut Vec3) {
-    let (mut xy, mut z) = (0i64, 0i64);
-    for inf in ch {
-        let d = table[inf.index as usize];
-        let w = i64::from(inf.weight);
-        xy = xy.wrapping_add(w.wrapping_mul(d[0]));
-        z = z.wrapping_add(w.wrapping_mul(d[1]));
-    }
-    let (x, y) = unpack(xy);
-    *a = [x, y, z as i32];
-    *o = place(r, *a);
-}
-
-/// The full kernel for a compile-time `K` (unrolled inner loop).
-fn full_kernel<const K: usize>(
-    infl: &[Influence],
-    table: &[[i64; 2]],
-    rest: &[Vec3],
-    acc: &mut [[i32; 3]],
-    out: &mut [Vec3],
-) {
-    for (((ch, a), r), o) in infl.chunks_exact(K).zip(acc).zip(rest).zip(out) {
-        skin_vertex(ch, table, *r, a, o);
-    }
-}
-
-/// The full kernel for any `k`.
-fn full_kernel_dyn(
-    k: usize,
-    infl: &[Influence],
-    table: &[[i64; 2]],
-    rest: &[Vec3],
-    acc: &mut [[i32; 3]],
-    out: &mut [Vec3],
-) {
-    if k == 0 {
+/// Splits `out` into at most `threads` contiguous chunks and calls
+/// `f(first_index, chunk)` on each, on scoped threads when more than one.
+fn par_chunks<T: Send>(out: &mut [T], threads: usize, f: impl Fn(usize, &mut [T]) + Sync) {
+    let n = out.len();
+    // Small jobs are not worth a thread.
+    let threads = threads.min(n.div_ceil(16_384)).max(1);
+    if threads == 1 {
+        f(0, out);
         return;
     }
-    for (((ch, a), r), o) in infl.chunks_exact(k).zip(acc).zip(rest).zip(out) {
-        skin_vertex(ch, table, *r, a, o);
-    }
+    let chunk = n.div_ceil(threads);
+    std::thread::scope(|scope| {
+        let f = &f;
+        for (c, part) in out.chunks_mut(chunk).enumerate() {
+            scope.spawn(move || f(c * chunk, part));
+        }
+    });
 }
