@@ -39,9 +39,15 @@ use crate::{car, progress, LabError, RunOptions};
 const IMPACT_TICKS: u32 = 10;
 const SLEEP_TICKS: u32 = 60;
 
-/// World cost of `n` cars: µs per car per tick.
-fn world_cost(model: &Arc<CarModel>, n: usize, crashing: bool) -> Result<f64, LabError> {
+/// World cost of `n` cars on `threads` threads: µs per car per tick (wall).
+fn world_cost(
+    model: &Arc<CarModel>,
+    n: usize,
+    crashing: bool,
+    threads: usize,
+) -> Result<f64, LabError> {
     let mut w = World::new(WorldParams::default())?;
+    w.set_threads(threads);
     let cols = (n as f64).sqrt().ceil().max(1.0) as usize;
     let mut cars: Vec<CarId> = Vec::with_capacity(n);
     for i in 0..n {
@@ -262,14 +268,20 @@ pub fn run(opts: &RunOptions) -> Result<Value, LabError> {
     ]);
     let mut world_rows = Vec::new();
     for &n in &counts {
-        let crash = world_cost(&model, n, true)?;
+        let crash = world_cost(&model, n, true, 1)?;
         pb.inc(1);
-        let sleep = world_cost(&model, n, false)?;
+        let sleep = world_cost(&model, n, false, 1)?;
         pb.inc(1);
         wcsv.row(&[n.to_string(), f(crash), f(sleep)]);
         world_rows.push((n, crash, sleep));
     }
     wcsv.write(&opts.out, "scaling_world.csv")?;
+    // Every core: the largest crashing scene on 1 and on all threads, one
+    // after the other in the same run.
+    let threads = skin_threads();
+    let n_par = counts.last().copied().unwrap_or(1);
+    let par_1 = world_cost(&model, n_par, true, 1)?;
+    let par_n = world_cost(&model, n_par, true, threads)?;
 
     let mut scsv = Csv::new(&[
         "vertices",
@@ -388,6 +400,10 @@ pub fn run(opts: &RunOptions) -> Result<Value, LabError> {
         "crashing_cars_per_core_60hz": round(1e6 / 60.0 / crash_max, 1),
         "sleeping_to_crashing_cost_ratio": round(sleep_max / crash_max, 5),
         "at_cars": n_max,
+        "parallel_threads": threads,
+        "parallel_crashing_us_per_car_tick_1_thread": round(par_1, 2),
+        "parallel_crashing_us_per_car_tick_all_threads": round(par_n, 2),
+        "parallel_speedup": round(par_1 / par_n, 2),
         "skin": skin_rows.iter().map(|r| json!({
             "vertices": r.vertices,
             "full_ms": round(r.full_ms, 3),

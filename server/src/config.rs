@@ -66,6 +66,20 @@ pub struct ServerArgs {
     /// Seconds between metrics log lines.
     #[arg(long, env = "CRUMPLE_METRICS_EVERY_S", default_value_t = 10)]
     pub metrics_every_s: u32,
+    /// Threads for the world's deformation (independent islands of cars in
+    /// parallel; the same results on any count). Default: every core.
+    #[arg(long, env = "CRUMPLE_THREADS", value_parser = clap::value_parser!(u32).range(1..=256))]
+    pub threads: Option<u32>,
+}
+
+impl ServerArgs {
+    /// `--threads`, or every core the process may use.
+    pub fn world_threads(&self) -> usize {
+        self.threads.map_or_else(
+            || std::thread::available_parallelism().map_or(1, |n| n.get()),
+            |t| t as usize,
+        )
+    }
 }
 
 /// The AI's duty cycle (`--ai-duty`).

@@ -188,7 +188,8 @@ pub async fn start_with_limits(
         source,
     })?;
     let models = crate::cars::load_models(&args.car_files, args.control_points)?;
-    let arena = Arena::build_with(args.cars, args.tick_hz, &models)?;
+    let mut arena = Arena::build_with(args.cars, args.tick_hz, &models)?;
+    arena.world.set_threads(args.world_threads());
     let drivers = (0..args.cars)
         .map(|i| Driver::new(args.seed, i, &arena.targets))
         .collect();

@@ -11,6 +11,7 @@
 
 use glam::Vec3;
 
+use super::batch::{self, Levels};
 use super::material::{Material, MaterialId, MaterialTable};
 use super::params::{SimParams, SolverKind};
 use super::tet::Tet;
@@ -49,6 +50,9 @@ pub struct Deformable {
     max_deviation: Vec<f32>,
     tets: Vec<Tet>,
     lambda: Vec<[f32; 2]>,
+    /// The elements in an order that projects four at a time with the
+    /// same result as index order (see `batch`).
+    levels: Levels,
     /// Highest angular frequency of any element at rest, rad/s.
     omega_max: f32,
 }
@@ -95,8 +99,10 @@ impl Deformable {
             .map(|t| t.omega_squared(t.nodes.map(|i| inv_mass[i as usize])))
             .fold(0.0f32, f32::max)
             .sqrt();
+        let levels = Levels::new(&tets, pos.len());
         Ok(Self {
             rest: cm.rest.clone(),
+            levels,
             prev: pos.clone(),
             pred: pos.clone(),
             vel: vec![Vec3::ZERO; pos.len()],
@@ -216,6 +222,18 @@ impl Deformable {
         let inv_h2 = 1.0 / (h * h);
         let pbd = (params.solver == SolverKind::Pbd).then_some(iters);
         for _ in 0..iters {
+            if pbd.is_none() {
+                // XPBD: four elements at a time, the same bits as index order.
+                batch::project_all(
+                    &self.levels,
+                    &self.tets,
+                    &mut self.lambda,
+                    &mut self.pos,
+                    &self.inv_mass,
+                    inv_h2,
+                );
+                continue;
+            }
             for (t, lambda) in self.tets.iter().zip(self.lambda.iter_mut()) {
                 if !t.broken {
                     t.project(&mut self.pos, &self.inv_mass, lambda, inv_h2, pbd);
@@ -243,11 +261,7 @@ impl Deformable {
                 clamped = true;
             }
         }
-        for t in &mut self.tets {
-            if !t.broken {
-                t.flow(&self.pos);
-            }
-        }
+        batch::flow_all(&mut self.tets, &self.pos);
         // Damping per second: the same decay per tick at any substep count.
         let keep = libm::expf(-params.damping_per_s * h);
         for i in 0..n {

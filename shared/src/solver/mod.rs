@@ -13,6 +13,7 @@
 //!
 //! Parameters are data ([`SimParams`], [`Material`]); nothing reads a clock.
 
+mod batch;
 mod deform;
 mod material;
 mod params;

@@ -102,6 +102,9 @@ pub struct World {
     /// broad phase must scan them itself (a car spawned fast just in front
     /// of a wall would otherwise pass it in its first tick).
     pub(super) queries_stale: bool,
+    /// Threads for the islands' deformation (1: the calling thread only).
+    /// Not part of the state: every count gives the same bits.
+    pub(super) threads: usize,
 }
 
 impl std::fmt::Debug for World {
@@ -115,6 +118,18 @@ impl std::fmt::Debug for World {
 }
 
 impl World {
+    /// Threads the deformation of independent islands (cars that cannot
+    /// touch each other this tick) may use; 1 (the default) solves them on
+    /// the calling thread. The result is bit-identical for any count.
+    pub fn set_threads(&mut self, threads: usize) {
+        self.threads = threads.max(1);
+    }
+
+    /// See [`World::set_threads`].
+    pub fn threads(&self) -> usize {
+        self.threads
+    }
+
     /// An empty world: flat ground at y = 0 and nothing else.
     pub fn new(params: WorldParams) -> Result<Self, WorldError> {
         params
@@ -142,6 +157,7 @@ impl World {
             obstacle_colliders: Vec::new(),
             tick: 0,
             queries_stale: true,
+            threads: 1,
         })
     }
 

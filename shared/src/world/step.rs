@@ -4,8 +4,9 @@ use glam::Vec3;
 use parry3d::bounding_volume::Aabb;
 use parry3d::math::Pose;
 use parry3d::shape::HalfSpace;
-use rapier3d::prelude::{QueryFilter, SharedShape};
+use rapier3d::prelude::{ColliderHandle, ColliderSet, QueryFilter, SharedShape};
 
+use super::car::Car;
 use super::contact::{self, Reaction, Target};
 use super::input::CarInput;
 use super::motion::Motion;
@@ -59,7 +60,8 @@ impl World {
     ///    step are not yet in rapier's query tree);
     /// 4. islands: cars that may touch each other are solved together;
     /// 5. deformation: substeps of predict, solve, contacts, finish and
-    ///    bottoming per island, coupled to the car bodies;
+    ///    bottoming per island, coupled to the car bodies (islands in
+    ///    parallel on up to [`World::threads`] threads, the same result);
     /// 6. rigid bodies: one rapier step;
     /// 7. hulls: rebuild collision hulls that the points have left;
     /// 8. damage: quantise, record changes, put settled cars to sleep.
@@ -113,9 +115,7 @@ impl World {
         let islands = self.islands(&candidates);
 
         // 5. deformation
-        for island in &islands {
-            self.solve_island(island, &candidates, &mut stats);
-        }
+        self.solve_islands(&islands, &candidates, &mut stats);
 
         // 6. rigid bodies (this also refreshes the query tree)
         self.physics.step();
@@ -284,37 +284,166 @@ impl World {
         groups.into_iter().filter(|g| !g.is_empty()).collect()
     }
 
-    /// Phase 5 for one island.
-    fn solve_island(&mut self, island: &[usize], candidates: &[Candidates], stats: &mut TickStats) {
-        let sim = self.params.sim;
-        let dt = sim.dt;
-        let mut motions: Vec<Motion> = island
+    /// Phase 5: every island's substeps, on up to [`World::threads`]
+    /// scoped threads (islands share no car, and each reads only its own
+    /// cars, the static colliders and the candidates, so the result does not
+    /// depend on which thread solves which island), then, in island order,
+    /// the coupled motions handed back to rapier.
+    fn solve_islands(
+        &mut self,
+        islands: &[Vec<usize>],
+        candidates: &[Candidates],
+        stats: &mut TickStats,
+    ) {
+        let ctx = IslandCtx {
+            sim: self.params.sim,
+            colliders: &self.physics.colliders,
+            obstacle_colliders: &self.obstacle_colliders,
+            obstacle_aabbs: &self.obstacle_aabbs,
+            candidates,
+        };
+        let bodies = &self.physics.bodies;
+        let mut slots: Vec<Option<&mut Car>> = self.cars.iter_mut().map(Some).collect();
+        let jobs: Vec<Job<'_>> = islands
             .iter()
-            .map(|&i| {
-                let car = &self.cars[i];
-                let rb = &self.physics.bodies[car.body];
-                Motion {
-                    pos: rb.translation(),
-                    rot: *rb.rotation(),
-                    lin: rb.linvel(),
-                    ang: rb.angvel(),
-                    inv_mass: 1.0 / car.model.mass_kg,
-                    inv_inertia: car.model.principal_inertia().recip(),
+            .map(|island| {
+                let cars: Vec<&mut Car> = island.iter().filter_map(|&i| slots[i].take()).collect();
+                let motions = cars
+                    .iter()
+                    .map(|car| {
+                        let rb = &bodies[car.body];
+                        Motion {
+                            pos: rb.translation(),
+                            rot: *rb.rotation(),
+                            lin: rb.linvel(),
+                            ang: rb.angvel(),
+                            inv_mass: 1.0 / car.model.mass_kg,
+                            inv_inertia: car.model.principal_inertia().recip(),
+                        }
+                    })
+                    .collect();
+                Job {
+                    island,
+                    cars,
+                    motions,
                 }
             })
             .collect();
-        let radius = island
+        let threads = self.threads.clamp(1, jobs.len().max(1));
+        let outs: Vec<(Vec<&mut Car>, IslandOut)> = if threads == 1 {
+            jobs.into_iter().map(|j| ctx.solve(j)).collect()
+        } else {
+            // Greedy bins by cost (cars in the island), largest first; each
+            // result goes back to its island's slot.
+            let mut order: Vec<usize> = (0..jobs.len()).collect();
+            order.sort_by_key(|&k| std::cmp::Reverse(jobs[k].cars.len()));
+            let mut bin_of = vec![0usize; jobs.len()];
+            let mut load = vec![0usize; threads];
+            for &k in &order {
+                let b = (0..threads).min_by_key(|&b| (load[b], b)).unwrap_or(0);
+                load[b] += jobs[k].cars.len();
+                bin_of[k] = b;
+            }
+            let mut bins: Vec<Vec<(usize, Job<'_>)>> = (0..threads).map(|_| Vec::new()).collect();
+            for (k, job) in jobs.into_iter().enumerate() {
+                bins[bin_of[k]].push((k, job));
+            }
+            let ctx = &ctx;
+            let mut done: Vec<(usize, (Vec<&mut Car>, IslandOut))> = std::thread::scope(|scope| {
+                let handles: Vec<_> = bins
+                    .into_iter()
+                    .map(|bin| {
+                        scope.spawn(move || {
+                            bin.into_iter()
+                                .map(|(k, job)| (k, ctx.solve(job)))
+                                .collect::<Vec<_>>()
+                        })
+                    })
+                    .collect();
+                handles
+                    .into_iter()
+                    .flat_map(|h| match h.join() {
+                        Ok(v) => v,
+                        Err(p) => std::panic::resume_unwind(p),
+                    })
+                    .collect()
+            });
+            done.sort_by_key(|d| d.0);
+            done.into_iter().map(|d| d.1).collect()
+        };
+        let dt = self.params.sim.dt;
+        for (island, (cars, out)) in islands.iter().zip(outs) {
+            for (k, car) in cars.into_iter().enumerate() {
+                car.contacts = out.touched[k];
+                stats.contacts += out.touched[k];
+                stats.substeps += out.substeps;
+                stats.deforming_cars += 1;
+                car.asleep = false;
+                let (m, s) = (out.motions[k], out.start[k]);
+                if out.touched[k] == 0 && m.lin == s.lin && m.ang == s.ang {
+                    continue;
+                }
+                // Hand the coupled motion back to rapier: velocities as they
+                // ended, and the pose placed so that rapier's own integration
+                // over the tick lands where the substeps did.
+                let rb = &mut self.physics.bodies[car.body];
+                let pre_rot = (glam::Quat::from_scaled_axis(-m.ang * dt) * m.rot).normalize();
+                rb.set_position(Pose::from_parts(m.pos - m.lin * dt, pre_rot), true);
+                rb.set_linvel(m.lin, true);
+                rb.set_angvel(m.ang, true);
+            }
+            debug_assert!(!island.is_empty());
+        }
+    }
+}
+
+/// One island to solve: its cars (ascending index) and their motions.
+struct Job<'a> {
+    island: &'a [usize],
+    cars: Vec<&'a mut Car>,
+    motions: Vec<Motion>,
+}
+
+/// What an island's substeps produced, for the serial hand-back to rapier.
+struct IslandOut {
+    motions: Vec<Motion>,
+    start: Vec<Motion>,
+    touched: Vec<u32>,
+    substeps: u32,
+}
+
+/// What every island reads and no island writes.
+struct IslandCtx<'a> {
+    sim: crate::solver::SimParams,
+    colliders: &'a ColliderSet,
+    obstacle_colliders: &'a [ColliderHandle],
+    obstacle_aabbs: &'a [(Vec3, Vec3)],
+    candidates: &'a [Candidates],
+}
+
+impl IslandCtx<'_> {
+    /// The substeps of one island: predict, solve, contacts, finish and
+    /// bottoming per car, coupled to the cars' motions.
+    fn solve<'c>(&self, job: Job<'c>) -> (Vec<&'c mut Car>, IslandOut) {
+        let Job {
+            island,
+            mut cars,
+            mut motions,
+        } = job;
+        let (sim, candidates) = (self.sim, self.candidates);
+        let dt = sim.dt;
+        let radius = cars
             .iter()
-            .map(|&i| self.cars[i].model.half_extents().length())
+            .map(|c| c.model.half_extents().length())
             .fold(0.0f32, f32::max);
         let fastest = motions
             .iter()
             .map(|m| m.max_point_speed(radius))
             .fold(0.0f32, f32::max);
         let travel = (fastest * dt / sim.max_substep_travel_m).ceil() as u32;
-        let stable = island
+        let stable = cars
             .iter()
-            .map(|&i| self.cars[i].deform.stable_substep_s(&sim))
+            .map(|c| c.deform.stable_substep_s(&sim))
             .fold(f32::INFINITY, f32::min);
         let stiff = (dt / stable).ceil().min(sim.max_substeps as f32) as u32;
         let substeps = travel.max(stiff).clamp(sim.substeps, sim.max_substeps);
@@ -340,7 +469,7 @@ impl World {
                     .obstacles
                     .iter()
                     .map(|&o| {
-                        let col = &self.physics.colliders[self.obstacle_colliders[o]];
+                        let col = &self.colliders[self.obstacle_colliders[o]];
                         let (min, max) = self.obstacle_aabbs[o];
                         Target {
                             shape: col.shape(),
@@ -356,23 +485,34 @@ impl World {
                     .collect()
             })
             .collect();
-        let cars = &mut self.cars;
-        let colliders = &self.physics.colliders;
+        // Each car's island-mates it may touch, by position in the island.
+        let mates: Vec<Vec<usize>> = island
+            .iter()
+            .map(|&i| {
+                candidates[i]
+                    .cars
+                    .iter()
+                    .filter_map(|&j| island.iter().position(|&x| x == j))
+                    .collect()
+            })
+            .collect();
+        let shapes: Vec<&dyn parry3d::shape::Shape> = cars
+            .iter()
+            .map(|c| self.colliders[c.collider].shape())
+            .collect();
         let mut starts = motions.clone();
+        let mut targets: Vec<Target<'_>> = Vec::new();
         for _ in 0..substeps {
             starts.copy_from_slice(&motions);
-            for (k, &i) in island.iter().enumerate() {
+            for (k, car) in cars.iter_mut().enumerate() {
                 motions[k].advance(h);
-                cars[i].deform.predict(h);
-                cars[i].deform.solve(h, &sim);
+                car.deform.predict(h);
+                car.deform.solve(h, &sim);
             }
-            for (k, &i) in island.iter().enumerate() {
-                let mut targets: Vec<Target<'_>> = Vec::new();
-                for &j in &candidates[i].cars {
-                    let Some(kj) = island.iter().position(|&x| x == j) else {
-                        continue;
-                    };
-                    let shape = colliders[cars[j].collider].shape();
+            for k in 0..cars.len() {
+                targets.clear();
+                for &kj in &mates[k] {
+                    let shape = shapes[kj];
                     let pose = Pose::from_parts(motions[kj].pos, motions[kj].rot);
                     let prev_pose = Pose::from_parts(starts[kj].pos, starts[kj].rot);
                     let aabb = shape.compute_aabb(&pose);
@@ -388,7 +528,7 @@ impl World {
                 }
                 let all: Vec<&Target<'_>> =
                     static_targets[k].iter().chain(targets.iter()).collect();
-                let car = &mut cars[i];
+                let car = &mut *cars[k];
                 let deform = &mut car.deform;
                 touched[k] += contact::project_points(
                     deform,
@@ -408,26 +548,15 @@ impl World {
                 }
             }
         }
-        for (k, &i) in island.iter().enumerate() {
-            let car = &mut cars[i];
-            car.contacts = touched[k];
-            stats.contacts += touched[k];
-            stats.substeps += substeps;
-            stats.deforming_cars += 1;
-            car.asleep = false;
-            if touched[k] == 0 && motions[k].lin == start[k].lin && motions[k].ang == start[k].ang {
-                continue;
-            }
-            // Hand the coupled motion back to rapier: velocities as they
-            // ended, and the pose placed so that rapier's own integration
-            // over the tick lands where the substeps did.
-            let m = motions[k];
-            let rb = &mut self.physics.bodies[car.body];
-            let pre_rot = (glam::Quat::from_scaled_axis(-m.ang * dt) * m.rot).normalize();
-            rb.set_position(Pose::from_parts(m.pos - m.lin * dt, pre_rot), true);
-            rb.set_linvel(m.lin, true);
-            rb.set_angvel(m.ang, true);
-        }
+        (
+            cars,
+            IslandOut {
+                motions,
+                start,
+                touched,
+                substeps,
+            },
+        )
     }
 }
 
