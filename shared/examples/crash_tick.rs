@@ -1,10 +1,12 @@
 //! The crash tick on its own, for profilers: `n` default cars (N = 60) on a
 //! grid, each driving at 50 km/h into its own wall, stepped from the first
-//! contact for `ticks` ticks. Prints the µs per crashing car per tick and the
-//! world's full digest (which an optimisation must not change).
+//! contact for `ticks` ticks, the islands on `threads` threads (default 1).
+//! Prints the µs per crashing car per tick and the world's full digest (which
+//! neither an optimisation nor the thread count may change).
 //!
 //! ```text
 //! cargo run --release -p crumple-shared --example crash_tick -- 8 10
+//! cargo run --release -p crumple-shared --example crash_tick -- 8 10 2
 //! perf record -g target/release/examples/crash_tick 8 10
 //! valgrind --tool=callgrind target/release/examples/crash_tick 1 4
 //! ```
@@ -21,8 +23,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut args = std::env::args().skip(1);
     let n: usize = args.next().map_or(Ok(8), |a| a.parse())?;
     let ticks: u32 = args.next().map_or(Ok(10), |a| a.parse())?;
+    let threads: usize = args.next().map_or(Ok(1), |a| a.parse())?;
     let model = Arc::new(CarModel::new(&default_car(), 60, 1270.0)?);
     let mut w = World::new(WorldParams::default())?;
+    w.set_threads(threads);
     let cols = (n as f64).sqrt().ceil().max(1.0) as usize;
     for i in 0..n {
         let (row, col) = (i / cols, i % cols);
@@ -53,7 +57,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     }
     let s = start.elapsed().as_secs_f64();
     println!(
-        "{n} cars, {ticks} ticks, {} substeps per car per tick: {:.1} µs per car per tick; full digest {}",
+        "{n} cars, {ticks} ticks, {threads} threads, {} substeps per car per tick: {:.1} µs per car per tick; full digest {}",
         substeps / (ticks * n as u32).max(1),
         s * 1e6 / (f64::from(ticks) * n as f64),
         w.full_digest()
