@@ -17,8 +17,9 @@
 //!
 //! The plastic-flow check is batched the same way ([`flow_all`]): every
 //! element computes its strain norm in a lane, and only those past their
-//! elastic limit run the scalar [`Tet::flow`], which recomputes the same
-//! norm and updates the rest shape. Flow reads positions and writes only its
+//! elastic limit go on to the scalar rest of [`Tet::flow`] (`yield_to`) with
+//! their lane's edge vectors, norm and limit, the bits the scalar code has
+//! at that point. Flow reads positions and writes only its
 //! own element, so the order does not matter there.
 
 use glam::Vec3;
@@ -393,18 +394,25 @@ pub(super) fn flow_all(tets: &mut [Tet], pos: &[Vec3]) {
             continue;
         }
         fill = 0;
-        let past = past_limit4(
-            [
-                &tets[quad[0]],
-                &tets[quad[1]],
-                &tets[quad[2]],
-                &tets[quad[3]],
-            ],
-            pos,
-        );
+        let four = [
+            &tets[quad[0]],
+            &tets[quad[1]],
+            &tets[quad[2]],
+            &tets[quad[3]],
+        ];
+        let (past, ds, norm, limit) = past_limit4(four, pos);
+        if past == 0 {
+            continue;
+        }
+        let (norm, limit) = (norm.to_array(), limit.to_array());
+        let cols = [0, 1, 2].map(|c| (ds[c].x.to_array(), ds[c].y.to_array(), ds[c].z.to_array()));
         for (l, &t) in quad.iter().enumerate() {
             if past & (1 << l) != 0 {
-                tets[t].flow(pos);
+                // The lane's own edge vectors, norm and limit: the bits the
+                // scalar `Tet::flow` has when it yields.
+                let col = |c: usize| Vec3::new(cols[c].0[l], cols[c].1[l], cols[c].2[l]);
+                let ds = glam::Mat3::from_cols(col(0), col(1), col(2));
+                tets[t].yield_to(ds, norm[l], limit[l]);
             }
         }
     }
@@ -414,11 +422,13 @@ pub(super) fn flow_all(tets: &mut [Tet], pos: &[Vec3]) {
 }
 
 /// Bit `l` set where element `l`'s elastic Green strain norm passes its
-/// elastic limit (the test at the top of [`Tet::flow`], same bits).
-fn past_limit4(four: [&Tet; 4], pos: &[Vec3]) -> u32 {
+/// elastic limit (the test at the top of [`Tet::flow`], same bits), with the
+/// edge vectors, the norms and the limits.
+fn past_limit4(four: [&Tet; 4], pos: &[Vec3]) -> (u32, [V3; 3], f32x4, f32x4) {
     let idx = node_indices(&four);
     let x = gather_all(pos, &idx);
-    let f = deformation(&x, &rest_inv(four));
+    let ds = [x[1].sub(x[0]), x[2].sub(x[0]), x[3].sub(x[0])];
+    let f = M3(ds).mul(&rest_inv(four));
     // e = (fᵀf − I)·0.5 (glam: `Mat3 - Mat3::IDENTITY`, then `* 0.5`;
     // subtracting the identity's zeros leaves those entries' bits as they are).
     let mut ftf = f.transpose().mul(&f);
@@ -435,5 +445,5 @@ fn past_limit4(four: [&Tet; 4], pos: &[Vec3]) -> u32 {
     let norm = e.frobenius2().sqrt();
     let limit = lanes(|l| four[l].yield_strain)
         + lanes(|l| four[l].hardening) * lanes(|l| four[l].plastic_strain);
-    norm.simd_gt(limit).to_bitmask()
+    (norm.simd_gt(limit).to_bitmask(), ds, norm, limit)
 }

@@ -208,6 +208,12 @@ impl Tet {
         if !above(norm, limit) {
             return;
         }
+        self.yield_to(ds, norm, limit);
+    }
+
+    /// The rest of [`Tet::flow`] once the strain norm `norm` of the current
+    /// edge vectors `ds` is known to pass the elastic limit `limit`.
+    pub(super) fn yield_to(&mut self, ds: Mat3, norm: f32, limit: f32) {
         let phi = 1.0 - limit / norm;
         let g_rest = self.rest.transpose() * self.rest;
         let g_now = ds.transpose() * ds;
