@@ -330,7 +330,7 @@ impl World {
             })
             .collect();
         let threads = self.threads.clamp(1, jobs.len().max(1));
-        let outs: Vec<(Vec<&mut Car>, IslandOut)> = if threads == 1 {
+        let outs: Vec<Solved<'_>> = if threads == 1 {
             jobs.into_iter().map(|j| ctx.solve(j)).collect()
         } else {
             // Greedy bins by cost (cars in the island), largest first; each
@@ -349,24 +349,21 @@ impl World {
                 bins[bin_of[k]].push((k, job));
             }
             let ctx = &ctx;
-            let mut done: Vec<(usize, (Vec<&mut Car>, IslandOut))> = std::thread::scope(|scope| {
+            let mut done: Vec<(usize, Solved<'_>)> = std::thread::scope(|scope| {
+                // The first bin on the calling thread, the others spawned.
+                let mut bins = bins.into_iter();
+                let first = bins.next().unwrap_or_default();
                 let handles: Vec<_> = bins
-                    .into_iter()
-                    .map(|bin| {
-                        scope.spawn(move || {
-                            bin.into_iter()
-                                .map(|(k, job)| (k, ctx.solve(job)))
-                                .collect::<Vec<_>>()
-                        })
-                    })
+                    .map(|bin| scope.spawn(move || ctx.solve_bin(bin)))
                     .collect();
-                handles
-                    .into_iter()
-                    .flat_map(|h| match h.join() {
-                        Ok(v) => v,
+                let mut all = ctx.solve_bin(first);
+                for h in handles {
+                    match h.join() {
+                        Ok(v) => all.extend(v),
                         Err(p) => std::panic::resume_unwind(p),
-                    })
-                    .collect()
+                    }
+                }
+                all
             });
             done.sort_by_key(|d| d.0);
             done.into_iter().map(|d| d.1).collect()
@@ -404,6 +401,9 @@ struct Job<'a> {
     motions: Vec<Motion>,
 }
 
+/// An island's cars handed back with what their substeps produced.
+type Solved<'c> = (Vec<&'c mut Car>, IslandOut);
+
 /// What an island's substeps produced, for the serial hand-back to rapier.
 struct IslandOut {
     motions: Vec<Motion>,
@@ -422,9 +422,16 @@ struct IslandCtx<'a> {
 }
 
 impl IslandCtx<'_> {
+    /// [`IslandCtx::solve`] for each island of a bin, keeping its index.
+    fn solve_bin<'c>(&self, bin: Vec<(usize, Job<'c>)>) -> Vec<(usize, Solved<'c>)> {
+        bin.into_iter()
+            .map(|(k, job)| (k, self.solve(job)))
+            .collect()
+    }
+
     /// The substeps of one island: predict, solve, contacts, finish and
     /// bottoming per car, coupled to the cars' motions.
-    fn solve<'c>(&self, job: Job<'c>) -> (Vec<&'c mut Car>, IslandOut) {
+    fn solve<'c>(&self, job: Job<'c>) -> Solved<'c> {
         let Job {
             island,
             mut cars,
