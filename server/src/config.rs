@@ -66,6 +66,10 @@ pub struct ServerArgs {
     /// Seconds between metrics log lines.
     #[arg(long, env = "CRUMPLE_METRICS_EVERY_S", default_value_t = 10)]
     pub metrics_every_s: u32,
+    /// Downstream budget per client for damage and transform datagrams,
+    /// kbit/s (the cars that matter most to a client go first).
+    #[arg(long, env = "CRUMPLE_BUDGET_KBIT", default_value_t = 256, value_parser = clap::value_parser!(u32).range(8..=100_000))]
+    pub budget_kbit: u32,
 }
 
 /// The AI's duty cycle (`--ai-duty`).

@@ -204,6 +204,7 @@ pub async fn start_with_limits(
     let state = ServerState {
         params: SessionParams {
             tick_hz: args.tick_hz.min(u32::from(u16::MAX)) as u16,
+            budget_bytes_per_s: args.budget_kbit.saturating_mul(1000) / 8,
             ..SessionParams::default()
         },
         secret: args.token_secret.clone().map(String::into_bytes),

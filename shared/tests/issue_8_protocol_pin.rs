@@ -5,7 +5,8 @@
 
 use crumple_shared::digest::Digest;
 use crumple_shared::quant::{QDisp, DISP_QUANTUM_M};
-use crumple_shared::wire::transform::{pack_all, QTransform};
+use crumple_shared::wire::damage_code::{encode_delta, DeltaHeader};
+use crumple_shared::wire::transform::{pack_transforms, QTransform, TransformEntry, TransformRef};
 use crumple_shared::wire::{
     encode_client, encode_server, CarDamage, ClientMsg, DisconnectReason, KeyframeCar, MeshData,
     ModelInfo, ServerMsg, WireError, WireInput, PROTOCOL_VERSION,
@@ -42,6 +43,7 @@ fn messages() -> Vec<(&'static str, Vec<u8>)> {
             "ack",
             encode_client(&ClientMsg::Ack {
                 cars: vec![(0, 300), (5, 1)],
+                transforms: 299,
             }),
         ),
         ("bye", encode_client(&ClientMsg::Bye)),
@@ -86,9 +88,16 @@ fn messages() -> Vec<(&'static str, Vec<u8>)> {
                 tick: 43,
                 cars: vec![CarDamage {
                     car: 1,
-                    base: 42,
-                    points: vec![(1, q)],
-                    digest: Digest(10),
+                    digest: CarDamage::short_digest(Digest(10)),
+                    packed: encode_delta(
+                        DeltaHeader {
+                            base_ago: 1,
+                            part: 0,
+                            parts: 1,
+                        },
+                        &[QDisp::ZERO, QDisp([3, 0, 1000])],
+                        &[(1, q)],
+                    ),
                 }],
             }),
         ),
@@ -96,17 +105,43 @@ fn messages() -> Vec<(&'static str, Vec<u8>)> {
             "transforms",
             encode_server(&ServerMsg::Transforms {
                 tick: 44,
-                mask: vec![0b101],
-                packed: pack_all(&[
-                    QTransform {
-                        position: Vec3::new(1.5, 0.0, -2.0),
-                        rotation: Quat::IDENTITY,
-                        at_rest: false,
+                packed: pack_transforms(&[
+                    TransformEntry {
+                        car: 0,
+                        reference: None,
+                        code: QTransform {
+                            position: Vec3::new(1.5, 0.0, -2.0),
+                            rotation: Quat::IDENTITY,
+                            at_rest: false,
+                        }
+                        .code(),
                     },
-                    QTransform {
-                        position: Vec3::ZERO,
-                        rotation: Quat::from_rotation_y(0.5),
-                        at_rest: true,
+                    TransformEntry {
+                        car: 2,
+                        reference: Some(TransformRef {
+                            base_ago: 2,
+                            b1: QTransform {
+                                position: Vec3::new(0.01, 0.0, 0.0),
+                                rotation: Quat::from_rotation_y(0.49),
+                                at_rest: false,
+                            }
+                            .code(),
+                            b0: Some((
+                                2,
+                                QTransform {
+                                    position: Vec3::new(0.02, 0.0, 0.0),
+                                    rotation: Quat::from_rotation_y(0.48),
+                                    at_rest: false,
+                                }
+                                .code(),
+                            )),
+                        }),
+                        code: QTransform {
+                            position: Vec3::ZERO,
+                            rotation: Quat::from_rotation_y(0.5),
+                            at_rest: true,
+                        }
+                        .code(),
                     },
                 ]),
             }),
@@ -128,11 +163,11 @@ fn messages() -> Vec<(&'static str, Vec<u8>)> {
     ]
 }
 
-/// Version 2. Every kind of message, client then server, in kind order.
+/// Version 3. Every kind of message, client then server, in kind order.
 const PINNED: &[(&str, &str)] = &[
-    ("hello", "000203746f6b"),
+    ("hello", "000303746f6b"),
     ("input", "0107027f03fb"),
-    ("ack", "020200fb2c010501"),
+    ("ack", "020200fb2c010501fb2b01"),
     ("bye", "03"),
     ("welcome", "000101043cfbe803"),
     (
@@ -141,11 +176,8 @@ const PINNED: &[(&str, &str)] = &[
     ),
     ("spawn", "020300"),
     ("keyframe", "032a0101020000000603fb020809"),
-    ("damage", "042b01012a01010603fb02080a"),
-    (
-        "transforms",
-        "052c0105140003021000fc0d1020400000021000000e302bc0",
-    ),
+    ("damage", "042b01010a000000042b29c70a"),
+    ("transforms", "052c0e1e8001010800fe0608102055aa55"),
     ("disconnect", "060b"),
     (
         "mesh",
@@ -155,7 +187,7 @@ const PINNED: &[(&str, &str)] = &[
 
 #[test]
 fn the_protocol_version_pins_the_quantum_and_the_encodings() {
-    assert_eq!(PROTOCOL_VERSION, 2, "bump together with the bytes below");
+    assert_eq!(PROTOCOL_VERSION, 3, "bump together with the bytes below");
     assert_eq!(
         DISP_QUANTUM_M,
         1.0 / 1024.0,

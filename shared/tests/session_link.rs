@@ -303,6 +303,7 @@ fn hostile_messages_close_with_a_reason() {
             "ack of the future",
             encode_client(&ClientMsg::Ack {
                 cars: vec![(0, 1 << 40)],
+                transforms: 0,
             }),
             DisconnectReason::Malformed,
         ),
@@ -310,6 +311,7 @@ fn hostile_messages_close_with_a_reason() {
             "ack of a car that does not exist",
             encode_client(&ClientMsg::Ack {
                 cars: vec![(99, 0)],
+                transforms: 0,
             }),
             DisconnectReason::Malformed,
         ),

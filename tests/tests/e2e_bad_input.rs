@@ -97,7 +97,10 @@ async fn bad_input() {
         (
             "flood",
             Box::new(|_| {
-                let ack = Bytes::from(encode_client(&ClientMsg::Ack { cars: vec![] }));
+                let ack = Bytes::from(encode_client(&ClientMsg::Ack {
+                    cars: vec![],
+                    transforms: 0,
+                }));
                 vec![ack; 400]
             }),
             DisconnectReason::Flooding,

@@ -5,16 +5,33 @@ use std::collections::{BTreeMap, VecDeque};
 use super::{Channel, SessionError, SessionStats, Transmit};
 use crate::digest::Digest;
 use crate::quant::QDisp;
+use crate::wire::damage_code::{decode_delta, decode_header};
 use crate::wire::framing::{frame, FrameDecoder};
-use crate::wire::transform::{unpack_all, QTransform};
+use crate::wire::transform::{unpack_transforms, QTransform, QtCode};
 use crate::wire::{
-    decode_server, encode_client, ClientMsg, DisconnectReason, ModelInfo, ServerMsg, WireInput,
-    MAX_DATAGRAM, MAX_SERVER_FRAME, PROTOCOL_VERSION,
+    decode_server, encode_client, CarDamage, ClientMsg, DisconnectReason, ModelInfo, ServerMsg,
+    WireInput, MAX_DATAGRAM, MAX_SERVER_FRAME, PROTOCOL_VERSION,
 };
 use crate::world::{digest_points, CarInput};
 
 /// Most cars a client mirrors.
 const MAX_CARS: usize = 4096;
+/// Damage states kept per car (the server codes deltas against the one the
+/// client acknowledged last; older ones are dropped once a newer baseline
+/// is used).
+const DAMAGE_HISTORY: usize = 32;
+/// Transforms kept per car: more than the server's window of baselines
+/// (48 ticks, at most one transform a tick).
+pub(super) const TRANSFORM_HISTORY: usize = 64;
+
+/// The parts of one car's split delta received so far.
+#[derive(Clone, Debug)]
+struct Assembly {
+    tick: u64,
+    base: u64,
+    digest: [u8; 4],
+    parts: Vec<Option<Vec<(u16, QDisp)>>>,
+}
 
 /// What happened, for the client's driver.
 #[derive(Clone, Debug, PartialEq)]
@@ -101,6 +118,15 @@ pub struct ClientSession {
     /// Render meshes received, by model.
     meshes: BTreeMap<u32, crate::wire::MeshData>,
     cars: BTreeMap<u32, MirrorCar>,
+    /// Per car: damage states held, by tick, oldest first.
+    damage_history: BTreeMap<u32, VecDeque<(u64, Vec<QDisp>)>>,
+    /// Per car: a split delta being put together.
+    partial: BTreeMap<u32, Assembly>,
+    /// Per car: transforms received, by tick, ascending.
+    transform_history: BTreeMap<u32, VecDeque<(u64, QtCode)>>,
+    /// Newest transforms tick received and decoded, not yet acknowledged.
+    transform_ack: u64,
+    newest_transform_tick: u64,
     stats: SessionStats,
 }
 
@@ -129,6 +155,11 @@ impl ClientSession {
             models: BTreeMap::new(),
             meshes: BTreeMap::new(),
             cars: BTreeMap::new(),
+            damage_history: BTreeMap::new(),
+            partial: BTreeMap::new(),
+            transform_history: BTreeMap::new(),
+            transform_ack: 0,
+            newest_transform_tick: 0,
             stats: SessionStats::default(),
         }
     }
@@ -195,7 +226,8 @@ impl ClientSession {
                 bytes,
             });
         }
-        if !self.ack_round_open && self.rx_round > self.acked_round && !self.acks.is_empty() {
+        let something = !self.acks.is_empty() || self.transform_ack > 0;
+        if !self.ack_round_open && self.rx_round > self.acked_round && something {
             self.acked_round = self.rx_round;
             self.ack_round_open = true;
         }
@@ -211,7 +243,8 @@ impl ClientSession {
                 self.acks.remove(c);
             }
             self.ack_round_open = !self.acks.is_empty();
-            return Some(self.datagram(&ClientMsg::Ack { cars }));
+            let transforms = std::mem::take(&mut self.transform_ack);
+            return Some(self.datagram(&ClientMsg::Ack { cars, transforms }));
         }
         if let (Some(input), Some(car), true) = (self.input.take(), self.car, self.welcomed) {
             self.seq = self.seq.wrapping_add(1);
@@ -300,7 +333,13 @@ impl ClientSession {
                         }
                         c.points = k.points;
                         c.tick = Some(tick);
-                        Self::verify(c, k.car, tick, k.digest, &mut self.events);
+                        c.digest = digest_points(&c.points);
+                        let verified = c.digest == k.digest;
+                        Self::verified(c, k.car, tick, verified, &mut self.events);
+                        let h = self.damage_history.entry(k.car).or_default();
+                        h.clear();
+                        h.push_back((tick, c.points.clone()));
+                        self.partial.remove(&k.car);
                         self.acks.insert(k.car, tick);
                     }
                 }
@@ -339,46 +378,47 @@ impl ClientSession {
                     self.rx_round += 1;
                 }
                 for d in cars {
-                    let Some(c) = self.cars.get_mut(&d.car) else {
-                        // A car whose spawn is still on its way on the stream.
-                        continue;
-                    };
-                    let Some(held) = c.tick else { continue };
-                    if held >= tick {
-                        // Already there: say so again (an ack may have been lost).
-                        self.acks.insert(d.car, held);
-                        continue;
-                    }
-                    if held < d.base {
-                        // Waiting for a keyframe from the stream.
-                        self.events
-                            .push_back(ClientEvent::Behind { car: d.car, tick });
-                        continue;
-                    }
-                    if d.points.iter().any(|(i, _)| *i as usize >= c.points.len()) {
-                        return Err(SessionError::Protocol(DisconnectReason::Malformed));
-                    }
-                    for (i, q) in d.points {
-                        c.points[i as usize] = q;
-                    }
-                    c.tick = Some(tick);
-                    Self::verify(c, d.car, tick, d.digest, &mut self.events);
-                    self.acks.insert(d.car, tick);
+                    self.handle_car_damage(tick, d)?;
                 }
             }
-            ServerMsg::Transforms { tick, mask, packed } => {
+            ServerMsg::Transforms { tick, packed } => {
                 self.stats.transform_bytes += bytes.len() as u64;
-                let ids: Vec<u32> = (0..mask.len() * 8)
-                    .filter(|i| mask[i / 8] & (1 << (i % 8)) != 0)
-                    .map(|i| i as u32)
-                    .collect();
-                let transforms = unpack_all(&packed, ids.len()).map_err(SessionError::wire)?;
-                for (id, t) in ids.into_iter().zip(transforms) {
-                    if let Some(c) = self.cars.get_mut(&id) {
-                        if c.transform.is_none_or(|(at, _)| at < tick) {
-                            c.transform = Some((tick, t));
-                        }
+                let history = &self.transform_history;
+                let lookup = |car: u32, t: u64| {
+                    let h = history.get(&car)?;
+                    h.iter().find(|(at, _)| *at == t).map(|(_, c)| *c)
+                };
+                let cars = unpack_transforms(&packed, tick, MAX_CARS, lookup)
+                    .map_err(SessionError::wire)?;
+                let mut all = true;
+                for (id, code) in cars {
+                    let Some(c) = self.cars.get_mut(&id) else {
+                        all = false;
+                        continue;
+                    };
+                    let Some(code) = code else {
+                        all = false;
+                        continue;
+                    };
+                    let h = self.transform_history.entry(id).or_default();
+                    if h.iter().any(|(at, _)| *at == tick) {
+                        continue; // a duplicate
                     }
+                    let at = h.partition_point(|(at, _)| *at < tick);
+                    h.insert(at, (tick, code));
+                    if h.len() > TRANSFORM_HISTORY {
+                        h.pop_front();
+                    }
+                    if c.transform.is_none_or(|(at, _)| at < tick) {
+                        c.transform = Some((tick, code.transform()));
+                    }
+                }
+                // Acknowledged only if every car in it is held: the server
+                // codes the next ones against it.
+                if all && tick > self.newest_transform_tick {
+                    self.newest_transform_tick = tick;
+                    self.transform_ack = tick;
+                    self.rx_round += 1;
                 }
             }
             _ => return Err(SessionError::Protocol(DisconnectReason::OutOfOrder)),
@@ -386,15 +426,88 @@ impl ClientSession {
         Ok(())
     }
 
-    fn verify(
+    /// One car's entry of a damage message of `tick`.
+    fn handle_car_damage(&mut self, tick: u64, d: CarDamage) -> Result<(), SessionError> {
+        let header = decode_header(&d.packed).map_err(SessionError::wire)?;
+        let Some(c) = self.cars.get_mut(&d.car) else {
+            // A car whose spawn is still on its way on the stream.
+            return Ok(());
+        };
+        let Some(held) = c.tick else { return Ok(()) };
+        if held >= tick {
+            // Already there: say so again (an ack may have been lost).
+            self.acks.insert(d.car, held);
+            return Ok(());
+        }
+        let Some(base) = tick.checked_sub(u64::from(header.base_ago)) else {
+            return Err(SessionError::Protocol(DisconnectReason::Malformed));
+        };
+        let history = self.damage_history.entry(d.car).or_default();
+        let Some(base_points) = history.iter().find(|(t, _)| *t == base).map(|(_, p)| p) else {
+            // A baseline we do not hold yet (its keyframe is on the stream).
+            self.events
+                .push_back(ClientEvent::Behind { car: d.car, tick });
+            return Ok(());
+        };
+        if base_points.len() != c.points.len() {
+            return Err(SessionError::Protocol(DisconnectReason::Malformed));
+        }
+        let (_, points) = decode_delta(&d.packed, base_points).map_err(SessionError::wire)?;
+        let mut state = base_points.clone();
+        let mut announced = d.digest;
+        if header.parts > 1 {
+            let a = self.partial.entry(d.car).or_insert_with(|| Assembly {
+                tick,
+                base,
+                digest: d.digest,
+                parts: vec![None; header.parts as usize],
+            });
+            if a.tick > tick {
+                return Ok(()); // an older tick than the one being put together
+            }
+            if a.tick < tick || a.base != base || a.parts.len() != header.parts as usize {
+                *a = Assembly {
+                    tick,
+                    base,
+                    digest: d.digest,
+                    parts: vec![None; header.parts as usize],
+                };
+            }
+            a.parts[header.part as usize] = Some(points);
+            if a.parts.iter().any(Option::is_none) {
+                return Ok(());
+            }
+            for (i, q) in a.parts.iter().flatten().flatten() {
+                state[usize::from(*i)] = *q;
+            }
+            announced = a.digest;
+            self.partial.remove(&d.car);
+        } else {
+            for (i, q) in points {
+                state[usize::from(i)] = q;
+            }
+        }
+        // Baselines only move forward: older states are no longer needed.
+        while history.front().is_some_and(|(t, _)| *t < base) || history.len() >= DAMAGE_HISTORY {
+            history.pop_front();
+        }
+        history.push_back((tick, state.clone()));
+        c.points = state;
+        c.tick = Some(tick);
+        c.digest = digest_points(&c.points);
+        let verified = CarDamage::short_digest(c.digest) == announced;
+        Self::verified(c, d.car, tick, verified, &mut self.events);
+        self.acks.insert(d.car, tick);
+        Ok(())
+    }
+
+    fn verified(
         c: &mut MirrorCar,
         car: u32,
         tick: u64,
-        announced: Digest,
+        verified: bool,
         events: &mut VecDeque<ClientEvent>,
     ) {
-        c.digest = digest_points(&c.points);
-        let verified = c.digest == announced;
         if verified {
             c.checks_passed += 1;
         } else {

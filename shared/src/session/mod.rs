@@ -6,15 +6,26 @@
 //!
 //! How damage converges exactly under loss: every damage datagram carries,
 //! per car, *all* points that changed after the baseline tick the client last
-//! acknowledged, with their absolute values at the datagram's tick, and the
-//! digest of the car's state at that tick. A client holding that car at any
-//! tick from the baseline on can apply it and then holds exactly the server's
-//! state; it acknowledges the tick it holds, and the baseline moves on. Lost
-//! datagrams or acks only mean the next tick's datagram repeats the change.
-//! A car at rest whose changes are acknowledged costs nothing. A new client
-//! (late joiner), a car whose delta would not fit in a datagram, or a
-//! baseline that grew too old gets a keyframe on the reliable stream.
-//! Transforms ride datagrams, newest wins; a car at rest stops being sent.
+//! acknowledged, coded against their values at the baseline (which the
+//! client keeps), and the digest of the car's state at the datagram's tick.
+//! A client holding the baseline decodes the absolute values and then holds
+//! exactly the server's state; it acknowledges the tick it holds, and the
+//! baseline moves on. Lost datagrams or acks only mean the next delta repeats
+//! the change. A delta too large for one datagram is split by point ranges,
+//! each against the same baseline, never pushed onto the stream. A car at
+//! rest whose changes are acknowledged costs nothing. Only a new client
+//! (late joiner) or a change left unacknowledged longer than the ack window
+//! gets a keyframe on the reliable stream.
+//!
+//! Transforms ride datagrams, newest wins, coded against the last two
+//! transforms of the car the client acknowledged; a car at rest whose rest
+//! transform is acknowledged is no longer sent.
+//!
+//! Every client has a budget of datagram bytes a second; each tick the cars
+//! with something to send are taken by priority (an accumulator that grows
+//! every tick a car waits, fastest for the client's own car and cars near
+//! it), always with their newest state, until the budget is spent. A client
+//! that stops acknowledging is dropped.
 //!
 //! What it does not do: sockets, TLS, tokens (the driver checks the token
 //! that [`ServerEvent::Hello`] carries), timers.
@@ -60,10 +71,17 @@ pub struct SessionParams {
     /// transport that delivers seconds of datagrams together after a stall
     /// is not a flood.
     pub datagram_burst: u32,
-    /// A baseline older than this many ticks is replaced by a keyframe.
+    /// A change left unacknowledged longer than this many ticks is sent as
+    /// a keyframe.
     pub keyframe_after_ticks: u64,
-    /// Ticks a car's at-rest transform is repeated before it is no longer sent.
-    pub rest_repeats: u32,
+    /// A client that leaves what it was sent unacknowledged for longer than
+    /// this many ticks is dropped ([`DisconnectReason::AckTimeout`]).
+    pub ack_timeout_ticks: u64,
+    /// The client's downstream budget for datagrams, bytes a second (the
+    /// reliable stream is paced by QUIC alone).
+    pub budget_bytes_per_s: u32,
+    /// Transforms go out every this many ticks (2: 30 Hz at 60 Hz).
+    pub transform_every_ticks: u32,
     /// Damage deltas go out every this many ticks (3: 20 Hz at 60 Hz).
     /// Deltas hold every change since the acknowledged baseline, so a slower
     /// rate loses nothing; it sends each change fewer times while its ack is
@@ -82,7 +100,9 @@ impl Default for SessionParams {
             datagram_rate_hz: 240,
             datagram_burst: 480,
             keyframe_after_ticks: 600,
-            rest_repeats: 8,
+            ack_timeout_ticks: 600,
+            budget_bytes_per_s: 256_000 / 8,
+            transform_every_ticks: 2,
             damage_every_ticks: 3,
             skin_alpha: 4.0,
             skin_k: 8,

@@ -6,11 +6,13 @@ use std::sync::Arc;
 use super::rate::TokenBucket;
 use super::source::ReplicaSource;
 use super::{Channel, SessionError, SessionParams, SessionStats, Transmit};
+use crate::quant::QDisp;
+use crate::wire::damage_code::encode_split;
 use crate::wire::framing::{frame, FrameDecoder};
-use crate::wire::transform::{pack_all, QTransform};
+use crate::wire::transform::{entry_bits, pack_transforms, TransformEntry, TransformRef};
 use crate::wire::{
     decode_client, encode_server, CarDamage, ClientMsg, DisconnectReason, KeyframeCar, ModelInfo,
-    ServerMsg, MAX_CLIENT_FRAME, PROTOCOL_VERSION,
+    QTransform, QtCode, ServerMsg, MAX_CLIENT_FRAME, PROTOCOL_VERSION,
 };
 use crate::world::{CarId, CarInput, CarModel};
 
@@ -18,6 +20,18 @@ use crate::world::{CarId, CarInput, CarModel};
 const DEFAULT_DATAGRAM: usize = 1200;
 /// Bytes of a damage or transforms datagram besides its cars.
 const DATAGRAM_OVERHEAD: usize = 16;
+/// Bytes of one car's damage entry besides its packed points.
+const CAR_DAMAGE_OVERHEAD: usize = 8;
+/// Unacknowledged damage sends remembered per car, and transforms messages.
+const IN_FLIGHT: usize = 32;
+/// Transforms are coded only against baselines at most this many ticks old
+/// (the client keeps more than that; see `client::TRANSFORM_HISTORY`).
+pub(super) const TRANSFORM_WINDOW_TICKS: u64 = 48;
+/// Priority a tick of the client's own car, and at most of a car next to it
+/// (falling off with distance over [`NEAR_M`]); any other car gains 1.
+const OWN_PRIORITY: f64 = 8.0;
+const NEAR_PRIORITY: f64 = 4.0;
+const NEAR_M: f32 = 20.0;
 
 /// What a server session asks of its driver.
 #[derive(Clone, Debug, PartialEq)]
@@ -46,13 +60,38 @@ enum Phase {
 }
 
 /// Per-car replication state of this client.
-#[derive(Clone, Copy, Debug, Default)]
+#[derive(Clone, Debug, Default)]
 struct CarState {
-    /// The tick of the newest state the client holds (acknowledged, or a
-    /// keyframe sent on the reliable stream); `None`: needs a keyframe.
+    /// The tick of the newest damage state the client holds (acknowledged,
+    /// or a keyframe sent on the reliable stream); `None`: needs a keyframe.
     base: Option<u64>,
-    /// Consecutive ticks the car has been sent as at rest.
-    rest_sent: u32,
+    /// The damage state at `base`.
+    acked: Vec<QDisp>,
+    /// Damage sent since: `(tick, every point changed after the baseline
+    /// of then, with its value at tick)`.
+    in_flight: VecDeque<(u64, Vec<(u16, QDisp)>)>,
+    /// The two newest acknowledged transforms, newest last.
+    t_acked: [Option<(u64, QtCode)>; 2],
+    /// Priority accumulated while waiting to be sent.
+    priority: f64,
+}
+
+/// A car with something to send this tick.
+struct Wanted {
+    priority: f64,
+    car: usize,
+    damage: Vec<CarDamage>,
+    /// The points `damage` carries.
+    points: Vec<(u16, QDisp)>,
+    transform: Option<TransformEntry>,
+    /// Bytes it costs.
+    bytes: usize,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum DatagramKind {
+    Damage,
+    Transforms,
 }
 
 /// The server's view of one client (see the module docs).
@@ -65,9 +104,15 @@ pub struct ServerSession {
     stream_in: FrameDecoder,
     events: VecDeque<ServerEvent>,
     out_stream: VecDeque<Vec<u8>>,
-    out_datagrams: VecDeque<Vec<u8>>,
+    out_datagrams: VecDeque<(DatagramKind, Vec<u8>)>,
     models: Vec<Arc<CarModel>>,
     cars: Vec<CarState>,
+    /// Transforms messages sent: `(tick, [(car, transform)])`.
+    sent_transforms: VecDeque<(u64, Vec<(u32, QtCode)>)>,
+    /// Datagram bytes the budget allows now (negative: in debt).
+    allowance: i64,
+    /// The tick since which the client owes an acknowledgement.
+    waiting_since: Option<u64>,
     last_input: Option<u32>,
     datagrams_in: TokenBucket,
     max_datagram: usize,
@@ -89,6 +134,9 @@ impl ServerSession {
             out_datagrams: VecDeque::new(),
             models: Vec::new(),
             cars: Vec::new(),
+            sent_transforms: VecDeque::new(),
+            allowance: 0,
+            waiting_since: None,
             last_input: None,
             datagrams_in: TokenBucket::new(params.datagram_rate_hz, params.datagram_burst),
             max_datagram: DEFAULT_DATAGRAM,
@@ -210,8 +258,8 @@ impl ServerSession {
                     });
                 }
             }
-            ClientMsg::Ack { cars } => {
-                if cars.len() > self.cars.len() {
+            ClientMsg::Ack { cars, transforms } => {
+                if cars.len() > self.cars.len() || transforms > self.tick {
                     return self.fail(SessionError::Protocol(DisconnectReason::Malformed));
                 }
                 for (car, tick) in cars {
@@ -221,11 +269,12 @@ impl ServerSession {
                     if tick > self.tick {
                         return self.fail(SessionError::Protocol(DisconnectReason::Malformed));
                     }
-                    // An ack older than a keyframe already sent changes nothing.
-                    if let Some(base) = state.base {
-                        state.base = Some(base.max(tick));
-                    }
+                    state.ack_damage(tick);
                 }
+                if transforms > 0 {
+                    self.ack_transforms(transforms);
+                }
+                self.waiting_since = None;
             }
             ClientMsg::Hello { .. } | ClientMsg::Bye => {
                 return self.fail(SessionError::Protocol(DisconnectReason::OutOfOrder));
@@ -264,22 +313,40 @@ impl ServerSession {
         self.close(reason);
     }
 
-    /// After every world tick: spawns, keyframes, damage deltas, transforms.
-    /// Datagrams of earlier ticks not yet sent are dropped: deltas carry
-    /// every change since the baseline and transforms are newest-wins, so a
-    /// driver catching up after a stall sends the newest state, not a backlog.
+    /// After every world tick: spawns, keyframes, then damage deltas and
+    /// transforms within the budget, by priority.
+    /// Datagrams of earlier ticks not yet sent are dropped (and their bytes
+    /// given back to the budget): deltas carry every change since the
+    /// baseline and transforms are newest-wins, so a driver catching up
+    /// after a stall sends the newest state, not a backlog.
     pub fn on_tick(&mut self, world: &dyn ReplicaSource) {
         if self.phase != Phase::Active {
             return;
         }
-        self.out_datagrams.clear();
-        self.tick = world.tick();
-        self.sync_cars(world);
-        if world.tick() % u64::from(self.params.damage_every_ticks.max(1)) == 0 {
-            self.send_damage(world);
+        for (_, d) in self.out_datagrams.drain(..) {
+            self.allowance += d.len() as i64;
         }
+        self.tick = world.tick();
+        let per_tick =
+            i64::from(self.params.budget_bytes_per_s) / i64::from(self.params.tick_hz.max(1));
+        self.allowance = (self.allowance + per_tick).min(self.allowance_cap());
+        if let Some(since) = self.waiting_since {
+            if self.tick.saturating_sub(since) > self.params.ack_timeout_ticks {
+                self.close(DisconnectReason::AckTimeout);
+                return;
+            }
+        }
+        self.sync_cars(world);
         self.send_keyframes(world);
-        self.send_transforms(world);
+        self.replicate(world);
+    }
+
+    /// The most the budget saves up: a few ticks, and at least two full
+    /// datagrams.
+    fn allowance_cap(&self) -> i64 {
+        let per_tick =
+            i64::from(self.params.budget_bytes_per_s) / i64::from(self.params.tick_hz.max(1));
+        (4 * per_tick).max(2 * self.max_datagram as i64)
     }
 
     /// The next bytes to send; `max_datagram` is the connection's current
@@ -292,14 +359,20 @@ impl ServerSession {
                 bytes,
             });
         }
-        while let Some(bytes) = self.out_datagrams.pop_front() {
+        while let Some((kind, bytes)) = self.out_datagrams.pop_front() {
             if bytes.len() <= max_datagram {
                 self.stats.datagrams += 1;
+                match kind {
+                    DatagramKind::Damage => self.stats.damage_bytes += bytes.len() as u64,
+                    DatagramKind::Transforms => self.stats.transform_bytes += bytes.len() as u64,
+                }
                 return Some(Transmit {
                     channel: Channel::Datagram,
                     bytes,
                 });
             }
+            // Too large for the path after all: given back to the budget.
+            self.allowance += bytes.len() as i64;
         }
         None
     }
@@ -377,6 +450,8 @@ impl ServerSession {
                 continue;
             }
             state.base = Some(tick);
+            state.acked = damage.points().to_vec();
+            state.in_flight.clear();
             cars.push(KeyframeCar {
                 car: i as u32,
                 points: damage.points().to_vec(),
@@ -385,110 +460,271 @@ impl ServerSession {
         }
         if !cars.is_empty() {
             self.queue_stream(&ServerMsg::Keyframe { tick, cars }, StreamKind::Keyframe);
+            self.waiting_since.get_or_insert(tick);
         }
     }
 
-    /// Damage deltas against each car's baseline, packed into datagrams.
-    fn send_damage(&mut self, world: &dyn ReplicaSource) {
+    /// This tick's damage deltas and transforms: the cars with something to
+    /// send gain priority; the most urgent go out, newest state, until the
+    /// budget is spent (the first one even into debt once the budget is
+    /// full, so that no car waits for ever).
+    fn replicate(&mut self, world: &dyn ReplicaSource) {
         let tick = world.tick();
-        let budget = self.max_datagram.saturating_sub(DATAGRAM_OVERHEAD);
-        let mut batch: Vec<CarDamage> = Vec::new();
-        let mut batch_len = 0;
-        for i in 0..self.cars.len() {
-            let Some(base) = self.cars[i].base else {
-                continue;
-            };
-            let Ok(damage) = world.damage(CarId(i as u32)) else {
-                continue;
-            };
-            let points: Vec<_> = damage
-                .changed_since(base)
-                .map(|(p, q)| (p as u16, q))
-                .collect();
-            if points.is_empty() {
-                continue;
-            }
-            // On the wire the baseline is the newest change at or before the
-            // acknowledged tick: any state the client holds from there on is
-            // the same, so a delta applies to it.
-            let entry = CarDamage {
-                car: i as u32,
-                base: damage.newest_change_at_or_before(base),
-                points,
-                digest: damage.digest(),
-            };
-            let len = crate::codec::encode(&entry).map_or(usize::MAX, |b| b.len());
-            if len > budget {
-                // Too big for a datagram: this car gets a keyframe instead.
-                self.cars[i].base = None;
-                continue;
-            }
-            if batch_len + len > budget {
-                self.flush_damage(tick, std::mem::take(&mut batch));
-                batch_len = 0;
-            }
-            batch_len += len;
-            batch.push(entry);
+        let damage_due = tick % u64::from(self.params.damage_every_ticks.max(1)) == 0;
+        let transforms_due = tick % u64::from(self.params.transform_every_ticks.max(1)) == 0;
+        if !damage_due && !transforms_due {
+            return;
         }
-        self.flush_damage(tick, batch);
+        let own = self
+            .car
+            .and_then(|c| world.snapshot(c).ok())
+            .map(|s| s.position);
+        let max_part = self
+            .max_datagram
+            .saturating_sub(DATAGRAM_OVERHEAD + CAR_DAMAGE_OVERHEAD);
+        let mut wanted: Vec<Wanted> = Vec::new();
+        for i in 0..self.cars.len() {
+            let id = CarId(i as u32);
+            let (damage, points) = if damage_due {
+                self.damage_entry(world, i, max_part).unwrap_or_default()
+            } else {
+                Default::default()
+            };
+            let transform = if transforms_due {
+                self.transform_entry(world, i, tick)
+            } else {
+                None
+            };
+            if damage.is_empty() && transform.is_none() {
+                continue;
+            }
+            let weight = match (self.car, own, world.snapshot(id)) {
+                (Some(c), _, _) if c == id => OWN_PRIORITY,
+                (_, Some(o), Ok(s)) => {
+                    1.0 + NEAR_PRIORITY * f64::from(NEAR_M / (NEAR_M + o.distance(s.position)))
+                }
+                _ => 1.0,
+            };
+            let state = &mut self.cars[i];
+            state.priority += weight;
+            let bytes = damage
+                .iter()
+                .map(|d| d.packed.len() + CAR_DAMAGE_OVERHEAD)
+                .sum::<usize>()
+                + transform.map_or(0, |t| entry_bits(&t, t.car).div_ceil(8) + 1);
+            wanted.push(Wanted {
+                priority: state.priority,
+                car: i,
+                damage,
+                points,
+                transform,
+                bytes,
+            });
+        }
+        wanted.sort_by(|a, b| b.priority.total_cmp(&a.priority).then(a.car.cmp(&b.car)));
+        let cap = self.allowance_cap();
+        let mut damage: Vec<CarDamage> = Vec::new();
+        let mut transforms: Vec<TransformEntry> = Vec::new();
+        let transform_room = self.max_datagram.saturating_sub(DATAGRAM_OVERHEAD);
+        let mut transform_bytes = 0;
+        for (k, w) in wanted.into_iter().enumerate() {
+            let Wanted {
+                car: i,
+                damage: d,
+                points,
+                transform: t,
+                bytes,
+                ..
+            } = w;
+            let fits = bytes as i64 <= self.allowance || (k == 0 && self.allowance >= cap);
+            if !fits {
+                break;
+            }
+            // One transforms datagram a tick (the client acknowledges its tick).
+            let t = t.filter(|t| {
+                let b = entry_bits(t, t.car).div_ceil(8) + 1;
+                transform_bytes + b <= transform_room && {
+                    transform_bytes += b;
+                    true
+                }
+            });
+            if d.is_empty() && t.is_none() {
+                continue;
+            }
+            self.allowance -= bytes as i64;
+            self.cars[i].priority = 0.0;
+            if !d.is_empty() {
+                let state = &mut self.cars[i];
+                state.in_flight.push_back((tick, points));
+                if state.in_flight.len() > IN_FLIGHT {
+                    state.in_flight.pop_front();
+                }
+                damage.extend(d);
+            }
+            transforms.extend(t);
+        }
+        self.flush_damage(tick, damage);
+        self.flush_transforms(tick, transforms);
+    }
+
+    /// The damage entries (parts) of car `i` against its baseline, if it
+    /// changed since.
+    /// Also returns the points it carries.
+    fn damage_entry(
+        &self,
+        world: &dyn ReplicaSource,
+        i: usize,
+        max_part: usize,
+    ) -> Option<(Vec<CarDamage>, Vec<(u16, QDisp)>)> {
+        let state = &self.cars[i];
+        let base = state.base?;
+        let damage = world.damage(CarId(i as u32)).ok()?;
+        let points: Vec<(u16, QDisp)> = damage
+            .changed_since(base)
+            .map(|(p, q)| (p as u16, q))
+            .collect();
+        if points.is_empty() || state.acked.len() != damage.points().len() {
+            return None;
+        }
+        let base_ago = u32::try_from(self.tick.saturating_sub(base)).unwrap_or(u32::MAX);
+        // Too large even in MAX_PARTS ranges (a datagram limit far below any
+        // real path's): nothing this tick; the ack window's keyframe follows.
+        let parts = encode_split(base_ago, &state.acked, &points, max_part)?;
+        let digest = CarDamage::short_digest(damage.digest());
+        let parts = parts
+            .into_iter()
+            .map(|packed| CarDamage {
+                car: i as u32,
+                digest,
+                packed,
+            })
+            .collect();
+        Some((parts, points))
+    }
+
+    /// Car `i`'s transform, coded against what the client acknowledged,
+    /// unless it is at rest and the client holds it so.
+    fn transform_entry(
+        &self,
+        world: &dyn ReplicaSource,
+        i: usize,
+        tick: u64,
+    ) -> Option<TransformEntry> {
+        let s = world.snapshot(CarId(i as u32)).ok()?;
+        let code = QTransform {
+            position: s.position,
+            rotation: s.rotation,
+            at_rest: s.at_rest,
+        }
+        .code();
+        let [b0, b1] = self.cars[i].t_acked;
+        if s.at_rest && b1.is_some_and(|(_, c)| c == code) {
+            return None;
+        }
+        let recent = |t: u64| tick.saturating_sub(t) <= TRANSFORM_WINDOW_TICKS;
+        let reference = b1
+            .filter(|(t1, _)| recent(*t1) && *t1 < tick)
+            .map(|(t1, c1)| TransformRef {
+                base_ago: (tick - t1) as u32,
+                b1: c1,
+                b0: b0
+                    .filter(|(t0, _)| recent(*t0) && *t0 < t1)
+                    .map(|(t0, c0)| ((t1 - t0) as u32, c0)),
+            });
+        Some(TransformEntry {
+            car: i as u32,
+            reference,
+            code,
+        })
     }
 
     fn flush_damage(&mut self, tick: u64, cars: Vec<CarDamage>) {
+        let room = self.max_datagram.saturating_sub(DATAGRAM_OVERHEAD);
+        let mut batch: Vec<CarDamage> = Vec::new();
+        let mut len = 0;
+        for c in cars {
+            let l = c.packed.len() + CAR_DAMAGE_OVERHEAD;
+            if !batch.is_empty() && len + l > room {
+                self.queue_damage(tick, std::mem::take(&mut batch));
+                len = 0;
+            }
+            len += l;
+            batch.push(c);
+        }
+        self.queue_damage(tick, batch);
+    }
+
+    fn queue_damage(&mut self, tick: u64, cars: Vec<CarDamage>) {
         if cars.is_empty() {
             return;
         }
         let bytes = encode_server(&ServerMsg::Damage { tick, cars });
-        self.stats.damage_bytes += bytes.len() as u64;
-        self.out_datagrams.push_back(bytes);
+        self.waiting_since.get_or_insert(tick);
+        self.out_datagrams.push_back((DatagramKind::Damage, bytes));
     }
 
-    /// Transforms of the cars that move (and, a few times, of those that
-    /// just came to rest).
-    fn send_transforms(&mut self, world: &dyn ReplicaSource) {
-        let tick = world.tick();
-        let n = self.cars.len();
-        let per_datagram = (self
-            .max_datagram
-            .saturating_sub(DATAGRAM_OVERHEAD + n / 8 + 1)
-            * 8
-            / crate::wire::transform::TRANSFORM_BITS as usize)
-            .max(1);
-        let mut chosen: Vec<(usize, QTransform)> = Vec::new();
-        for (i, state) in self.cars.iter_mut().enumerate() {
-            let Ok(s) = world.snapshot(CarId(i as u32)) else {
+    fn flush_transforms(&mut self, tick: u64, mut entries: Vec<TransformEntry>) {
+        if entries.is_empty() {
+            return;
+        }
+        entries.sort_by_key(|e| e.car);
+        let bytes = encode_server(&ServerMsg::Transforms {
+            tick,
+            packed: pack_transforms(&entries),
+        });
+        self.sent_transforms
+            .push_back((tick, entries.iter().map(|e| (e.car, e.code)).collect()));
+        if self.sent_transforms.len() > IN_FLIGHT {
+            self.sent_transforms.pop_front();
+        }
+        self.waiting_since.get_or_insert(tick);
+        self.out_datagrams
+            .push_back((DatagramKind::Transforms, bytes));
+    }
+
+    /// The client holds the transforms message of `tick`.
+    fn ack_transforms(&mut self, tick: u64) {
+        while let Some((t, cars)) = self.sent_transforms.pop_front() {
+            if t > tick {
+                self.sent_transforms.push_front((t, cars));
+                break;
+            }
+            if t < tick {
                 continue;
-            };
-            if s.at_rest {
-                if state.rest_sent >= self.params.rest_repeats {
-                    continue;
+            }
+            for (car, code) in cars {
+                if let Some(state) = self.cars.get_mut(car as usize) {
+                    let [_, b1] = state.t_acked;
+                    if b1.is_none_or(|(t1, _)| t1 < tick) {
+                        state.t_acked = [b1, Some((tick, code))];
+                    }
                 }
-                state.rest_sent += 1;
-            } else {
-                state.rest_sent = 0;
             }
-            chosen.push((
-                i,
-                QTransform {
-                    position: s.position,
-                    rotation: s.rotation,
-                    at_rest: s.at_rest,
-                },
-            ));
         }
-        for group in chosen.chunks(per_datagram) {
-            let mut mask = vec![0u8; n.div_ceil(8)];
-            for (i, _) in group {
-                mask[i / 8] |= 1 << (i % 8);
+    }
+}
+
+impl CarState {
+    /// The client holds this car's damage at `tick`: the baseline moves
+    /// there if that tick's state was sent (an ack older than the baseline,
+    /// or of a tick not remembered, changes nothing).
+    fn ack_damage(&mut self, tick: u64) {
+        let Some(base) = self.base else { return };
+        if tick <= base {
+            return;
+        }
+        let Some(k) = self.in_flight.iter().position(|(t, _)| *t == tick) else {
+            return;
+        };
+        // Every point changed since a baseline at or before ours, with its
+        // value at `tick`: applied to our baseline, the state at `tick`.
+        for &(p, q) in &self.in_flight[k].1 {
+            if let Some(slot) = self.acked.get_mut(usize::from(p)) {
+                *slot = q;
             }
-            let transforms: Vec<QTransform> = group.iter().map(|(_, t)| *t).collect();
-            let bytes = encode_server(&ServerMsg::Transforms {
-                tick,
-                mask,
-                packed: pack_all(&transforms),
-            });
-            self.stats.transform_bytes += bytes.len() as u64;
-            self.out_datagrams.push_back(bytes);
         }
+        self.base = Some(tick);
+        self.in_flight.drain(..=k);
     }
 }
 

@@ -1,4 +1,5 @@
-//! Bit-level packing for fixed-width fields.
+//! Bit-level packing: fixed-width fields and exponential-Golomb codes
+//! (small numbers in few bits, any `u32` in at most 65 + k).
 
 use super::WireError;
 
@@ -26,6 +27,31 @@ impl BitWriter {
             self.acc >>= 8;
             self.used -= 8;
         }
+    }
+
+    /// Writes `v` as an order-`k` exponential-Golomb code
+    /// ([`eg_bits`] bits): `(v >> k) + 1` in unary length then binary,
+    /// then the low `k` bits of `v`.
+    pub(super) fn write_eg(&mut self, v: u32, k: u32) {
+        let m = (u64::from(v) >> k) + 1;
+        let len = 64 - m.leading_zeros();
+        for _ in 1..len {
+            self.write(0, 1);
+        }
+        self.write(1, 1);
+        let rest = m & !(1u64 << (len - 1));
+        // `len - 1` is at most 32.
+        if len > 1 {
+            self.write(rest as u32, len - 1);
+        }
+        if k > 0 {
+            self.write(v, k);
+        }
+    }
+
+    /// Bits written so far.
+    pub(super) fn bits(&self) -> usize {
+        self.bytes.len() * 8 + self.used as usize
     }
 
     /// The packed bytes (the last byte zero-padded).
@@ -74,6 +100,49 @@ impl<'a> BitReader<'a> {
         self.have -= bits;
         Ok(v)
     }
+
+    /// Reads an order-`k` exponential-Golomb code of a `u32`; a code for a
+    /// larger number is [`WireError::Malformed`].
+    pub(super) fn read_eg(&mut self, k: u32) -> Result<u32, WireError> {
+        let mut zeros = 0;
+        while self.read(1)? == 0 {
+            zeros += 1;
+            if zeros > 32 {
+                return Err(WireError::Malformed("exp-Golomb code too long".into()));
+            }
+        }
+        let rest = if zeros > 0 {
+            u64::from(self.read(zeros)?)
+        } else {
+            0
+        };
+        let m = (1u64 << zeros) | rest;
+        let low = if k > 0 { u64::from(self.read(k)?) } else { 0 };
+        let v = ((m - 1) << k) | low;
+        u32::try_from(v).map_err(|_| WireError::Malformed("exp-Golomb value over u32".into()))
+    }
+
+    /// Whether only zero padding (less than a byte) is left.
+    pub(super) fn at_end(&self) -> bool {
+        self.pos == self.bytes.len() && self.have < 8 && self.acc == 0
+    }
+}
+
+/// Bits of `v` as an order-`k` exponential-Golomb code.
+pub(super) fn eg_bits(v: u32, k: u32) -> u32 {
+    let m = (u64::from(v) >> k) + 1;
+    let len = 64 - m.leading_zeros();
+    2 * len - 1 + k
+}
+
+/// Zigzag: small magnitudes of either sign to small unsigned numbers.
+pub(super) fn zigzag(v: i32) -> u32 {
+    ((v << 1) ^ (v >> 31)) as u32
+}
+
+/// The inverse of [`zigzag`].
+pub(super) fn unzigzag(u: u32) -> i32 {
+    ((u >> 1) as i32) ^ -((u & 1) as i32)
 }
 
 #[cfg(test)]
@@ -104,5 +173,35 @@ mod tests {
             assert_eq!(r.read(b).unwrap(), v);
         }
         assert_eq!(r.read(8), Err(WireError::Truncated));
+    }
+
+    #[test]
+    fn exp_golomb_round_trips_and_costs_what_it_says() {
+        let values = [0u32, 1, 2, 3, 7, 8, 100, 4095, 65_535, 1 << 31, u32::MAX];
+        for k in [0, 1, 2, 5] {
+            let mut w = BitWriter::default();
+            let mut bits = 0;
+            for &v in &values {
+                w.write_eg(v, k);
+                bits += eg_bits(v, k) as usize;
+                assert_eq!(w.bits(), bits, "v {v} k {k}");
+            }
+            let bytes = w.finish();
+            let mut r = BitReader::new(&bytes);
+            for &v in &values {
+                assert_eq!(r.read_eg(k).unwrap(), v);
+            }
+            assert!(r.at_end());
+        }
+        assert_eq!(eg_bits(0, 0), 1);
+        assert_eq!(eg_bits(3, 2), 3);
+        // All zeros never ends.
+        let mut r = BitReader::new(&[0; 16]);
+        assert!(matches!(r.read_eg(0), Err(WireError::Malformed(_))));
+        for v in [0, 1, -1, 2, -2, i32::MAX, i32::MIN] {
+            assert_eq!(unzigzag(zigzag(v)), v);
+        }
+        assert_eq!(zigzag(-1), 1);
+        assert_eq!(zigzag(1), 2);
     }
 }

@@ -64,10 +64,13 @@ pub enum ClientMsg {
         /// The input.
         input: WireInput,
     },
-    /// Datagram: the tick of the damage state the client now holds, per car.
+    /// Datagram: the tick of the damage state the client now holds, per
+    /// car, and of the newest transforms message it received.
     Ack {
         /// `(car, tick)` pairs.
         cars: Vec<(u32, u64)>,
+        /// Tick of the newest transforms message received (0: none new).
+        transforms: u64,
     },
     /// Stream: the client leaves.
     Bye,
@@ -161,19 +164,27 @@ pub struct KeyframeCar {
     pub digest: Digest,
 }
 
-/// One car's damage changes: every point that changed after `base`, with
-/// its value at the message's tick. Applying it to any state held at a tick
-/// in `base..tick` gives exactly the server's state at `tick`.
+/// One car's damage changes (or one part of them, by point range): every
+/// point that changed after the client's acknowledged baseline, coded
+/// against the baseline's values ([`super::damage_code`]). Applying all
+/// parts to the baseline gives exactly the server's state at the message's
+/// tick.
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub struct CarDamage {
     /// The car.
     pub car: u32,
-    /// The baseline tick this delta is against.
-    pub base: u64,
-    /// `(point index, displacement)`, ascending.
-    pub points: Vec<(u16, QDisp)>,
-    /// Digest of the car's whole state at the message's tick.
-    pub digest: Digest,
+    /// The low 32 bits of the digest of the car's whole state at the
+    /// message's tick ([`crate::world::digest_points`]).
+    pub digest: [u8; 4],
+    /// Baseline, part and points ([`super::damage_code`]).
+    pub packed: Vec<u8>,
+}
+
+impl CarDamage {
+    /// The wire form of a digest.
+    pub fn short_digest(d: Digest) -> [u8; 4] {
+        (d.0 as u32).to_le_bytes()
+    }
 }
 
 /// Why a connection is closed (sent as the QUIC close code).
@@ -218,11 +229,14 @@ pub enum DisconnectReason {
     /// No message for too long.
     #[error("timed out")]
     Timeout,
+    /// State was sent but not acknowledged for longer than the limit.
+    #[error("no acknowledgement for too long")]
+    AckTimeout,
 }
 
 impl DisconnectReason {
     /// Every reason, in code order.
-    pub const ALL: [Self; 13] = [
+    pub const ALL: [Self; 14] = [
         Self::Shutdown,
         Self::ClientLeft,
         Self::ServerFull,
@@ -236,6 +250,7 @@ impl DisconnectReason {
         Self::OutOfOrder,
         Self::Flooding,
         Self::Timeout,
+        Self::AckTimeout,
     ];
 
     /// The application close code (QUIC `VarInt`).
@@ -287,13 +302,12 @@ pub enum ServerMsg {
         /// Per car.
         cars: Vec<CarDamage>,
     },
-    /// Datagram: transforms of the moving cars at a tick.
+    /// Datagram: transforms of some cars at a tick.
     Transforms {
         /// The tick.
         tick: u64,
-        /// Bit `i` of the mask set: car `i` is in `packed`, in id order.
-        mask: Vec<u8>,
-        /// 80 bits per car ([`super::transform`]).
+        /// The cars, coded against the client's acknowledged transforms
+        /// ([`super::transform::pack_transforms`]).
         packed: Vec<u8>,
     },
     /// Stream: the server closes the connection.
@@ -355,10 +369,9 @@ pub fn decode_server(bytes: &[u8], limit: usize) -> Result<ServerMsg, WireError>
     let msg: ServerMsg = decode(bytes, SERVER_KINDS, limit)?;
     let in_range = |q: &QDisp| q.is_in_range();
     let ok = match &msg {
+        // Damage deltas are checked where they are applied, against the
+        // baseline ([`super::damage_code::decode_delta`]).
         ServerMsg::Keyframe { cars, .. } => cars.iter().all(|c| c.points.iter().all(in_range)),
-        ServerMsg::Damage { cars, .. } => cars
-            .iter()
-            .all(|c| c.points.iter().all(|(_, q)| in_range(q))),
         ServerMsg::Model(m) => {
             m.rest.iter().all(|p| p.iter().all(|c| c.is_finite())) && m.skin_alpha.is_finite()
         }
@@ -481,12 +494,11 @@ mod tests {
 
     #[test]
     fn out_of_range_displacements_are_refused() {
-        let msg = ServerMsg::Damage {
+        let msg = ServerMsg::Keyframe {
             tick: 3,
-            cars: vec![CarDamage {
+            cars: vec![KeyframeCar {
                 car: 0,
-                base: 0,
-                points: vec![(0, QDisp([1 << 20, 0, 0]))],
+                points: vec![QDisp([1 << 20, 0, 0])],
                 digest: Digest(1),
             }],
         };

@@ -2,9 +2,11 @@
 //! and the quantisation of what it carries.
 //!
 //! Messages are serde types encoded by [`crate::codec`] (bincode 2, variable
-//! length integers). Car transforms are bit-packed to 80 bits each
-//! ([`transform`]); damage travels as the core's quantised control-point
-//! displacements ([`crate::quant::QDisp`]), only the points that changed.
+//! length integers). Car transforms are bit-packed, coded against the
+//! client's acknowledged transforms ([`transform`]); damage travels as the
+//! core's quantised control-point displacements ([`crate::quant::QDisp`]),
+//! only the points that changed, coded against the client's acknowledged
+//! baseline ([`damage_code`]).
 //! On the reliable stream every message is a length-prefixed frame
 //! ([`framing`]). Decoding is bounded and typed: nothing here panics on
 //! hostile bytes.
@@ -13,6 +15,7 @@
 //! [`crate::session`]) or touch sockets.
 
 mod bits;
+pub mod damage_code;
 mod error;
 pub mod framing;
 mod messages;
@@ -23,12 +26,14 @@ pub use messages::{
     decode_client, decode_server, encode_client, encode_server, CarDamage, ClientMsg,
     DisconnectReason, KeyframeCar, MeshData, ModelInfo, ServerMsg, WireInput, MAX_MESH_BYTES,
 };
-pub use transform::QTransform;
+pub use transform::{QTransform, QtCode};
 
 /// Protocol version; a client with another version is refused (2: the
-/// damage quantum is 2^-10 m, render meshes ride the stream; pinned with the encodings in
+/// damage quantum is 2^-10 m, render meshes ride the stream; 3: damage and
+/// transforms coded against acknowledged baselines, acks carry transforms,
+/// damage split by point ranges; pinned with the encodings in
 /// `tests/issue_8_protocol_pin.rs`).
-pub const PROTOCOL_VERSION: u16 = 2;
+pub const PROTOCOL_VERSION: u16 = 3;
 /// Largest frame a client may send on its stream, bytes.
 pub const MAX_CLIENT_FRAME: usize = 4 * 1024;
 /// Largest frame the server sends on a stream, bytes (a keyframe of many cars).
