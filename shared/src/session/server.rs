@@ -76,6 +76,9 @@ struct CarState {
     priority: f64,
 }
 
+/// A car's damage parts and the points they carry.
+type DamageEntry = (Vec<CarDamage>, Vec<(u16, QDisp)>);
+
 /// A car with something to send this tick.
 struct Wanted {
     priority: f64,
@@ -575,7 +578,7 @@ impl ServerSession {
         world: &dyn ReplicaSource,
         i: usize,
         max_part: usize,
-    ) -> Option<(Vec<CarDamage>, Vec<(u16, QDisp)>)> {
+    ) -> Option<DamageEntry> {
         let state = &self.cars[i];
         let base = state.base?;
         let damage = world.damage(CarId(i as u32)).ok()?;

@@ -14,6 +14,9 @@
 //! | other three components | 9 each | ±1/√2 |
 //! | at rest | 1 | |
 
+// Axis loops index several parallel per-axis arrays.
+#![allow(clippy::needless_range_loop)]
+
 use glam::{Quat, Vec3};
 
 use super::bits::{unzigzag, zigzag, BitReader, BitWriter};
