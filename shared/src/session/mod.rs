@@ -87,6 +87,11 @@ pub struct SessionParams {
     /// rate loses nothing; it sends each change fewer times while its ack is
     /// in flight.
     pub damage_every_ticks: u32,
+    /// A car's delta is repeated against the same baseline (its ack not
+    /// back yet) no sooner than this many ticks after it was sent: on a
+    /// link whose round trip exceeds the delta interval, each change goes
+    /// out about once instead of twice, and a lost one is repeated then.
+    pub damage_resend_ticks: u32,
     /// Skinning falloff power told to clients.
     pub skin_alpha: f32,
     /// Skinning influences per vertex told to clients (0 = dense).
@@ -104,6 +109,7 @@ impl Default for SessionParams {
             budget_bytes_per_s: 256_000 / 8,
             transform_every_ticks: 2,
             damage_every_ticks: 3,
+            damage_resend_ticks: 6,
             skin_alpha: 4.0,
             skin_k: 8,
         }

@@ -74,6 +74,8 @@ struct CarState {
     t_acked: [Option<(u64, QtCode)>; 2],
     /// Priority accumulated while waiting to be sent.
     priority: f64,
+    /// The tick the last delta went out and the baseline it was against.
+    last_sent: Option<(u64, u64)>,
 }
 
 /// A car's damage parts and the points they carry.
@@ -558,6 +560,7 @@ impl ServerSession {
             self.cars[i].priority = 0.0;
             if !d.is_empty() {
                 let state = &mut self.cars[i];
+                state.last_sent = state.base.map(|b| (tick, b));
                 state.in_flight.push_back((tick, points));
                 if state.in_flight.len() > IN_FLIGHT {
                     state.in_flight.pop_front();
@@ -581,6 +584,12 @@ impl ServerSession {
     ) -> Option<DamageEntry> {
         let state = &self.cars[i];
         let base = state.base?;
+        if let Some((at, against)) = state.last_sent {
+            let resend = u64::from(self.params.damage_resend_ticks);
+            if against == base && self.tick.saturating_sub(at) < resend {
+                return None;
+            }
+        }
         let damage = world.damage(CarId(i as u32)).ok()?;
         let points: Vec<(u16, QDisp)> = damage
             .changed_since(base)
