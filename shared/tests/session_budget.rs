@@ -227,10 +227,9 @@ fn a_client_that_stops_acking_is_dropped_and_a_reconnect_converges() {
     );
     assert!(at > silent_from + limit - 10, "dropped early, at {at}");
     assert!(at <= silent_from + limit + 10, "dropped late, at {at}");
-    assert!(pair.events.iter().any(|e| *e
-        == ClientEvent::Closed {
-            reason: DisconnectReason::AckTimeout
-        }));
+    assert!(pair.events.contains(&ClientEvent::Closed {
+        reason: DisconnectReason::AckTimeout
+    }));
     // It comes back (a new connection, a new session) and converges.
     let mut again = Pair::new(params, lossy(0.2, 5), Some(CarId(0)));
     for _ in 0..300 {
