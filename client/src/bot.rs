@@ -168,8 +168,12 @@ pub struct BotReport {
     /// server had already sent it (a delta it could not apply, until it held
     /// that tick or newer).
     pub max_staleness_s: f64,
-    /// Handshakes that failed before one succeeded.
+    /// Handshakes that failed before one succeeded (all connections).
     pub handshake_retries: u32,
+    /// Times the bot connected again after its connection was dropped.
+    pub reconnects: u32,
+    /// Why each dropped connection ended, in order.
+    pub drops: Vec<String>,
     /// Why the connection ended, if the server closed it.
     pub closed: Option<String>,
     /// A local error, if one ended the bot.
@@ -238,44 +242,93 @@ pub async fn run_bot(
             return report;
         }
     };
-    let conn = match connect_with_backoff(&endpoint, cfg.server, cfg.pin, HANDSHAKE_ATTEMPTS).await
-    {
-        Ok((c, retries)) => {
-            report.handshake_retries = retries;
-            c
+    let mut backoff = RECONNECT_BACKOFF;
+    loop {
+        let conn =
+            match connect_with_backoff(&endpoint, cfg.server, cfg.pin, HANDSHAKE_ATTEMPTS).await {
+                Ok((c, retries)) => {
+                    report.handshake_retries += retries;
+                    c
+                }
+                Err(e) => {
+                    report.error = Some(e.to_string());
+                    break;
+                }
+            };
+        report.closed = None;
+        let ended = one_connection(&cfg, &conn, &mut report, &mut ctl).await;
+        let finishing = *ctl.borrow() == BotCtl::Finish;
+        let retry = !finishing
+            && report.error.is_none()
+            && report.reconnects < MAX_RECONNECTS
+            && matches!(
+                ended,
+                None | Some(
+                    DisconnectReason::Timeout
+                        | DisconnectReason::AckTimeout
+                        | DisconnectReason::ServerFull
+                        | DisconnectReason::Flooding
+                )
+            );
+        if !retry {
+            break;
         }
-        Err(e) => {
-            report.error = Some(e.to_string());
-            return report;
+        // Dropped: come back (a new session; the server sends a keyframe).
+        let why = report
+            .closed
+            .take()
+            .unwrap_or_else(|| "connection lost".into());
+        debug!(bot = %cfg.name, %why, "dropped; reconnecting");
+        report.drops.push(why);
+        report.reconnects += 1;
+        tokio::select! {
+            () = tokio::time::sleep(backoff) => {}
+            _ = ctl.changed() => {}
         }
-    };
+        backoff = (backoff * 2).min(Duration::from_secs(4));
+        if *ctl.borrow() == BotCtl::Finish {
+            break;
+        }
+    }
+    endpoint.wait_idle().await;
+    report
+}
+
+/// Most reconnects of one bot.
+pub const MAX_RECONNECTS: u32 = 5;
+/// Wait before the first reconnect (doubling up to 4 s).
+const RECONNECT_BACKOFF: Duration = Duration::from_millis(200);
+
+/// Runs one connection to its end; the report's connection figures add up
+/// over connections, its final state is this connection's. Returns the
+/// server's close reason, if it gave one (`None`: the connection was lost
+/// or the bot finished).
+async fn one_connection(
+    cfg: &BotConfig,
+    conn: &Connection,
+    report: &mut BotReport,
+    ctl: &mut watch::Receiver<BotCtl>,
+) -> Option<DisconnectReason> {
     let t_conn = Instant::now();
     let mut session = ClientSession::new(cfg.token.clone());
     let mut mirror = MeshMirror::new(cfg.normals).with_assets(cfg.assets.clone());
-    if let Err(e) = drive(
-        &cfg,
-        &conn,
-        &mut session,
-        &mut mirror,
-        &mut report,
-        &mut ctl,
-    )
-    .await
-    {
+    if let Err(e) = drive(cfg, conn, &mut session, &mut mirror, report, ctl).await {
         report.error = Some(e);
     }
-    report.connected_s = t_conn.elapsed().as_secs_f64();
+    report.connected_s += t_conn.elapsed().as_secs_f64();
     let st = conn.stats();
-    report.bytes_down = st.udp_rx.bytes;
-    report.bytes_up = st.udp_tx.bytes;
-    report.datagrams_down = st.frame_rx.datagram;
-    report.datagrams_up = st.frame_tx.datagram;
+    report.bytes_down += st.udp_rx.bytes;
+    report.bytes_up += st.udp_tx.bytes;
+    report.datagrams_down += st.frame_rx.datagram;
+    report.datagrams_up += st.frame_tx.datagram;
     let ss = session.stats();
-    report.damage_bytes = ss.damage_bytes;
-    report.transform_bytes = ss.transform_bytes;
-    report.keyframe_bytes = ss.keyframe_bytes;
+    report.damage_bytes += ss.damage_bytes;
+    report.transform_bytes += ss.transform_bytes;
+    report.keyframe_bytes += ss.keyframe_bytes;
     report.car = session.car();
     report.cars_seen = session.cars().len() as u64;
+    report.final_state.clear();
+    report.final_mesh.clear();
     for (&id, c) in session.cars() {
         report.digest_checks_passed += c.checks_passed;
         report.digest_checks_failed += c.checks_failed;
@@ -286,15 +339,22 @@ pub async fn run_bot(
             report.final_mesh.insert(id, d.to_string());
         }
     }
-    report.vertices_updated = mirror.vertices_updated;
+    report.vertices_updated += mirror.vertices_updated;
+    let reason = session
+        .close_reason()
+        .or_else(|| match conn.close_reason() {
+            Some(quinn::ConnectionError::ApplicationClosed(a)) => {
+                DisconnectReason::from_code(a.error_code.into_inner())
+            }
+            _ => None,
+        });
     if report.closed.is_none() {
         conn.close(
             VarInt::from_u32(DisconnectReason::ClientLeft.code()),
             b"bye",
         );
     }
-    endpoint.wait_idle().await;
-    report
+    reason
 }
 
 async fn drive(

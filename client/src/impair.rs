@@ -10,6 +10,7 @@
 use std::collections::BTreeMap;
 use std::net::SocketAddr;
 use std::str::FromStr;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
@@ -186,6 +187,7 @@ const MAX_FLOWS: usize = 256;
 pub struct Relay {
     local: SocketAddr,
     stats: Arc<Mutex<RelayStats>>,
+    blackout: Arc<AtomicBool>,
     task: JoinHandle<()>,
 }
 
@@ -204,8 +206,26 @@ impl Relay {
         let front = Arc::new(UdpSocket::bind("127.0.0.1:0").await?);
         let local = front.local_addr()?;
         let stats = Arc::new(Mutex::new(RelayStats::default()));
-        let task = tokio::spawn(run_front(front, server, cfg, stats.clone()));
-        Ok(Self { local, stats, task })
+        let blackout = Arc::new(AtomicBool::new(false));
+        let task = tokio::spawn(run_front(
+            front,
+            server,
+            cfg,
+            stats.clone(),
+            blackout.clone(),
+        ));
+        Ok(Self {
+            local,
+            stats,
+            blackout,
+            task,
+        })
+    }
+
+    /// While on, every datagram of every flow in both directions is
+    /// dropped (a path that goes dark; tests of drops and reconnects).
+    pub fn set_blackout(&self, on: bool) {
+        self.blackout.store(on, Ordering::Relaxed);
     }
 
     /// Where clients send to.
@@ -271,6 +291,7 @@ async fn run_front(
     server: SocketAddr,
     cfg: ImpairConfig,
     stats: Arc<Mutex<RelayStats>>,
+    blackout: Arc<AtomicBool>,
 ) {
     let delay = Duration::from_millis(cfg.delay_ms);
     let mut flows: BTreeMap<SocketAddr, Flow> = BTreeMap::new();
@@ -298,6 +319,7 @@ async fn run_front(
                 Impairer::new(cfg, 2 * index + 1),
                 stats.clone(),
                 delay,
+                blackout.clone(),
             ));
             count(&stats, |s| s.flows += 1);
             flows.insert(
@@ -310,7 +332,10 @@ async fn run_front(
             );
         }
         if let Some(flow) = flows.get_mut(&from) {
-            let fate = flow.impair.fate();
+            let mut fate = flow.impair.fate();
+            if blackout.load(Ordering::Relaxed) {
+                fate = Fate::Drop;
+            }
             count(&stats, |s| s.up.count(fate));
             deliver(flow.upstream.clone(), None, buf[..n].to_vec(), fate, delay);
         }
@@ -324,13 +349,17 @@ async fn run_back(
     mut impair: Impairer,
     stats: Arc<Mutex<RelayStats>>,
     delay: Duration,
+    blackout: Arc<AtomicBool>,
 ) {
     let mut buf = vec![0u8; 65_536];
     loop {
         let Ok(n) = upstream.recv(&mut buf).await else {
             continue;
         };
-        let fate = impair.fate();
+        let mut fate = impair.fate();
+        if blackout.load(Ordering::Relaxed) {
+            fate = Fate::Drop;
+        }
         count(&stats, |s| s.down.count(fate));
         deliver(front.clone(), Some(client), buf[..n].to_vec(), fate, delay);
     }

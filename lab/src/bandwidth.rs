@@ -111,6 +111,8 @@ struct RunFigures {
     damage_bits_per_car_s: f64,
     transform_bits_per_car_s: f64,
     keyframe_bits_per_car_s: f64,
+    /// Damage and transform datagrams to the client, bits a second.
+    client_bits_s: f64,
     converged: bool,
 }
 
@@ -221,6 +223,11 @@ fn run(
         damage_bits_per_car_s: per_car_s(after.damage_bytes - before.damage_bytes),
         transform_bits_per_car_s: per_car_s(after.transform_bytes - before.transform_bytes),
         keyframe_bits_per_car_s: per_car_s(after.keyframe_bytes - before.keyframe_bytes),
+        client_bits_s: (after.damage_bytes + after.transform_bytes
+            - before.damage_bytes
+            - before.transform_bytes) as f64
+            * 8.0
+            / seconds,
         converged: link.converged(&world),
     })
 }
@@ -243,6 +250,8 @@ pub fn run_experiment(opts: &RunOptions) -> Result<Value, LabError> {
             pb.inc(1);
         }
     }
+    // The budget: 64 cars crashing on one client (every 2-4 s each).
+    let budget_run = run(&model, 64, Some(4.0), if opts.quick { 3.0 } else { 6.0 })?;
     pb.finish_and_clear();
     let points = f64::from(CONTROL_POINTS);
     let vertices = car.mesh.positions.len() as f64;
@@ -341,7 +350,15 @@ pub fn run_experiment(opts: &RunOptions) -> Result<Value, LabError> {
         "transform_bits_per_moving_car_s": driving.map(|r| round(r.transform_bits_per_car_s, 1)),
         "baseline_all_points_f32_bits_per_car_s": all_points_f32,
         "baseline_full_mesh_bits_per_car_s": full_mesh,
-        "all_converged": figures.iter().all(|r| r.converged),
+        "all_converged": figures.iter().all(|r| r.converged) && budget_run.converged,
+        "budget_64_crashing_cars": json!({
+            "budget_bits_s": f64::from(SessionParams::default().budget_bytes_per_s) * 8.0,
+            "client_bits_s": round(budget_run.client_bits_s, 0),
+            "impacts_per_car_s": round(budget_run.impacts_per_car_s, 3),
+            "damage_bits_per_car_s": round(budget_run.damage_bits_per_car_s, 1),
+            "transform_bits_per_car_s": round(budget_run.transform_bits_per_car_s, 1),
+            "converged_after_braking": budget_run.converged,
+        }),
         "runs": figures.iter().map(|r| json!({
             "cars": r.cars,
             "reverse_m": r.reverse_m,

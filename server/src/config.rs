@@ -70,6 +70,9 @@ pub struct ServerArgs {
     /// kbit/s (the cars that matter most to a client go first).
     #[arg(long, env = "CRUMPLE_BUDGET_KBIT", default_value_t = 256, value_parser = clap::value_parser!(u32).range(8..=100_000))]
     pub budget_kbit: u32,
+    /// A client that leaves state unacknowledged this long, s, is dropped.
+    #[arg(long, env = "CRUMPLE_ACK_TIMEOUT_S", default_value_t = 10.0)]
+    pub ack_timeout_s: f64,
 }
 
 /// The AI's duty cycle (`--ai-duty`).

@@ -205,6 +205,8 @@ pub async fn start_with_limits(
         params: SessionParams {
             tick_hz: args.tick_hz.min(u32::from(u16::MAX)) as u16,
             budget_bytes_per_s: args.budget_kbit.saturating_mul(1000) / 8,
+            ack_timeout_ticks: (args.ack_timeout_s.clamp(0.5, 3600.0) * f64::from(args.tick_hz))
+                as u64,
             ..SessionParams::default()
         },
         secret: args.token_secret.clone().map(String::into_bytes),
