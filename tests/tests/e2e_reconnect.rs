@@ -42,7 +42,7 @@ async fn dropped_and_back() {
     // Back on the path: the bot learns its connection is gone (a stateless
     // reset, at worst its 10 s idle timeout), reconnects, and the cars settle.
     sleep(Duration::from_secs(13)).await;
-    ctl.send(BotCtl::Finish).unwrap();
+    let _ = ctl.send(BotCtl::Finish); // a bot that gave up has gone already
     let report = bot.await.unwrap();
     let reference = server.reference();
     println!(
