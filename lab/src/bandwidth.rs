@@ -49,9 +49,9 @@ struct Link {
 }
 
 impl Link {
-    fn new(id: u32) -> Self {
+    fn new(id: u32, params: SessionParams) -> Self {
         Self {
-            server: ServerSession::new(id, SessionParams::default()),
+            server: ServerSession::new(id, params),
             client: ClientSession::new(String::new()),
             down: SimPipe::new(Impairment::NONE, 2 * u64::from(id) + 1),
             up: SimPipe::new(Impairment::NONE, 2 * u64::from(id) + 2),
@@ -114,6 +114,8 @@ struct RunFigures {
     /// Damage and transform datagrams to the client, bits a second.
     client_bits_s: f64,
     converged: bool,
+    /// From braking to the client holding the server's damage, s.
+    brake_to_converged_s: Option<f64>,
 }
 
 /// `reverse_m`: `None` drives back and forth without crashing; `Some(d)`
@@ -123,6 +125,7 @@ fn run(
     cars: u32,
     reverse_m: Option<f32>,
     seconds: f64,
+    params: SessionParams,
 ) -> Result<RunFigures, LabError> {
     let mut world = World::new(WorldParams::default())?;
     let nose = model.bounds.1.x;
@@ -142,7 +145,7 @@ fn run(
             },
         )?;
     }
-    let mut link = Link::new(0);
+    let mut link = Link::new(0, params);
     let mut charge = vec![Charge::Reversing; cars as usize];
     let mut impacts = 0u64;
     let warm = 60u64;
@@ -206,12 +209,15 @@ fn run(
             )
         })
         .collect();
+    // Then until the client holds it (a budget that binds delays it).
     let mut quiet = 0;
-    for tick in warm + ticks..warm + ticks + 600 {
+    let mut converge_ticks = None;
+    for tick in warm + ticks..warm + ticks + 1200 {
         let changed = world.step(&brake).changed_points;
         link.exchange(&world, tick * 1000 / 60);
         quiet = if changed == 0 { quiet + 1 } else { 0 };
-        if quiet >= 30 {
+        if quiet >= 30 && link.converged(&world) {
+            converge_ticks = Some(tick + 1 - warm - ticks);
             break;
         }
     }
@@ -229,6 +235,7 @@ fn run(
             * 8.0
             / seconds,
         converged: link.converged(&world),
+        brake_to_converged_s: converge_ticks.map(|t| t as f64 / TICK_HZ),
     })
 }
 
@@ -246,12 +253,18 @@ pub fn run_experiment(opts: &RunOptions) -> Result<Value, LabError> {
     let mut figures = Vec::new();
     for &n in cars {
         for &r in reverses {
-            figures.push(run(&model, n, r, seconds)?);
+            figures.push(run(&model, n, r, seconds, SessionParams::default())?);
             pb.inc(1);
         }
     }
-    // The budget: 64 cars crashing on one client (every 2-4 s each).
-    let budget_run = run(&model, 64, Some(4.0), if opts.quick { 3.0 } else { 6.0 })?;
+    // The budget: 64 cars charging their walls, all seen by one client
+    // whose budget is a quarter of the default, so that it binds.
+    let budget = SessionParams {
+        budget_bytes_per_s: 64_000 / 8,
+        ..SessionParams::default()
+    };
+    let seconds_64 = if opts.quick { 10.0 } else { 16.0 };
+    let budget_run = run(&model, 64, Some(4.0), seconds_64, budget)?;
     pb.finish_and_clear();
     let points = f64::from(CONTROL_POINTS);
     let vertices = car.mesh.positions.len() as f64;
@@ -352,12 +365,14 @@ pub fn run_experiment(opts: &RunOptions) -> Result<Value, LabError> {
         "baseline_full_mesh_bits_per_car_s": full_mesh,
         "all_converged": figures.iter().all(|r| r.converged) && budget_run.converged,
         "budget_64_crashing_cars": json!({
-            "budget_bits_s": f64::from(SessionParams::default().budget_bytes_per_s) * 8.0,
+            "budget_bits_s": f64::from(budget.budget_bytes_per_s) * 8.0,
+            "seconds": seconds_64,
             "client_bits_s": round(budget_run.client_bits_s, 0),
             "impacts_per_car_s": round(budget_run.impacts_per_car_s, 3),
             "damage_bits_per_car_s": round(budget_run.damage_bits_per_car_s, 1),
             "transform_bits_per_car_s": round(budget_run.transform_bits_per_car_s, 1),
             "converged_after_braking": budget_run.converged,
+            "brake_to_converged_s": budget_run.brake_to_converged_s.map(|s| round(s, 2)),
         }),
         "runs": figures.iter().map(|r| json!({
             "cars": r.cars,

@@ -32,6 +32,9 @@ pub(super) const TRANSFORM_WINDOW_TICKS: u64 = 48;
 const OWN_PRIORITY: f64 = 8.0;
 const NEAR_PRIORITY: f64 = 4.0;
 const NEAR_M: f32 = 20.0;
+/// Extra priority a tick of a car with damage to send: damage is permanent
+/// state every client must end up holding, a transform is soon replaced.
+const DAMAGE_PRIORITY: f64 = 2.0;
 
 /// What a server session asks of its driver.
 #[derive(Clone, Debug, PartialEq)]
@@ -510,6 +513,12 @@ impl ServerSession {
                 }
                 _ => 1.0,
             };
+            let weight = weight
+                + if damage.is_empty() {
+                    0.0
+                } else {
+                    DAMAGE_PRIORITY
+                };
             let state = &mut self.cars[i];
             state.priority += weight;
             let bytes = damage
