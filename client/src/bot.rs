@@ -165,8 +165,9 @@ pub struct BotReport {
     /// Vertices recomputed incrementally.
     pub vertices_updated: u64,
     /// The longest time, s, the bot held a car's state older than one the
-    /// server had already sent it (a delta it could not apply, until it held
-    /// that tick or newer).
+    /// server had already sent it: a delta it could not apply, until it
+    /// held that tick or newer, and the ticks the server says it had been
+    /// sending a newer state before one arrived (lost datagrams).
     pub max_staleness_s: f64,
     /// Handshakes that failed before one succeeded (all connections).
     pub handshake_retries: u32,
@@ -449,7 +450,11 @@ async fn drive(
                     car,
                     tick,
                     verified,
+                    stale_ticks,
                 } => {
+                    let hz = f64::from(session.tick_hz().max(1));
+                    let s = f64::from(stale_ticks) / hz;
+                    report.max_staleness_s = report.max_staleness_s.max(s);
                     if tick > last_tick {
                         last_tick = tick;
                         report.ticks_seen += 1;

@@ -92,6 +92,7 @@ fn messages() -> Vec<(&'static str, Vec<u8>)> {
                     packed: encode_delta(
                         DeltaHeader {
                             base_ago: 1,
+                            stale_ago: 2,
                             part: 0,
                             parts: 1,
                         },
@@ -176,7 +177,7 @@ const PINNED: &[(&str, &str)] = &[
     ),
     ("spawn", "020300"),
     ("keyframe", "032a0101020000000603fb020809"),
-    ("damage", "042b01010a000000042b29c70a"),
+    ("damage", "042b01010a000000046b493956"),
     ("transforms", "052c0e1e8001010800fe0608102055aa55"),
     ("disconnect", "060b"),
     (

@@ -68,7 +68,25 @@ fn a_delta_too_large_for_a_datagram_is_split_by_point_ranges_never_keyframed() {
                 keyframe_bytes_at_join = Some(pair.server.stats().keyframe_bytes);
             }
         }
-        println!("seed {seed}: {split_ticks} ticks with the delta in several datagrams");
+        let stale = pair
+            .events
+            .iter()
+            .filter_map(|e| match e {
+                ClientEvent::Damage { stale_ticks, .. } => Some(*stale_ticks),
+                _ => None,
+            })
+            .max()
+            .unwrap_or(0);
+        println!(
+            "seed {seed}: {split_ticks} ticks with the delta in several datagrams; most ticks behind what was sent {stale}"
+        );
+        // The damage messages tell the client how long it was behind what
+        // the server had sent: never on a perfect link, sometimes under loss.
+        if impair.loss == 0.0 {
+            assert_eq!(stale, 0, "seed {seed}");
+        } else {
+            assert!(stale > 0, "seed {seed}: losses must show as staleness");
+        }
         assert!(split_ticks > 0, "seed {seed}: the delta was never split");
         assert_eq!(
             Some(pair.server.stats().keyframe_bytes),

@@ -57,6 +57,10 @@ pub enum ClientEvent {
         tick: u64,
         /// Digest check.
         verified: bool,
+        /// Ticks the server had already been sending a newer state than the
+        /// one held before (loss and repeats; 0 for keyframes, whose wait
+        /// [`ClientEvent::Behind`] shows).
+        stale_ticks: u32,
     },
     /// The server sent a car's state at `tick` that we cannot apply yet (our
     /// state is older than the delta's base): we are behind until a
@@ -335,7 +339,7 @@ impl ClientSession {
                         c.tick = Some(tick);
                         c.digest = digest_points(&c.points);
                         let verified = c.digest == k.digest;
-                        Self::verified(c, k.car, tick, verified, &mut self.events);
+                        Self::verified(c, k.car, tick, (verified, 0), &mut self.events);
                         let h = self.damage_history.entry(k.car).or_default();
                         h.clear();
                         h.push_back((tick, c.points.clone()));
@@ -496,7 +500,13 @@ impl ClientSession {
         c.tick = Some(tick);
         c.digest = digest_points(&c.points);
         let verified = CarDamage::short_digest(c.digest) == announced;
-        Self::verified(c, d.car, tick, verified, &mut self.events);
+        Self::verified(
+            c,
+            d.car,
+            tick,
+            (verified, header.stale_ago),
+            &mut self.events,
+        );
         self.acks.insert(d.car, tick);
         Ok(())
     }
@@ -505,7 +515,7 @@ impl ClientSession {
         c: &mut MirrorCar,
         car: u32,
         tick: u64,
-        verified: bool,
+        (verified, stale_ticks): (bool, u32),
         events: &mut VecDeque<ClientEvent>,
     ) {
         if verified {
@@ -517,6 +527,7 @@ impl ClientSession {
             car,
             tick,
             verified,
+            stale_ticks,
         });
     }
 }

@@ -79,6 +79,8 @@ struct CarState {
     priority: f64,
     /// The tick the last delta went out and the baseline it was against.
     last_sent: Option<(u64, u64)>,
+    /// The tick a state newer than the baseline was first sent.
+    newer_since: Option<u64>,
 }
 
 /// A car's damage parts and the points they carry.
@@ -460,6 +462,7 @@ impl ServerSession {
             state.base = Some(tick);
             state.acked = damage.points().to_vec();
             state.in_flight.clear();
+            state.newer_since = None;
             cars.push(KeyframeCar {
                 car: i as u32,
                 points: damage.points().to_vec(),
@@ -570,6 +573,7 @@ impl ServerSession {
             if !d.is_empty() {
                 let state = &mut self.cars[i];
                 state.last_sent = state.base.map(|b| (tick, b));
+                state.newer_since.get_or_insert(tick);
                 state.in_flight.push_back((tick, points));
                 if state.in_flight.len() > IN_FLIGHT {
                     state.in_flight.pop_front();
@@ -608,9 +612,11 @@ impl ServerSession {
             return None;
         }
         let base_ago = u32::try_from(self.tick.saturating_sub(base)).unwrap_or(u32::MAX);
+        let since = state.newer_since.unwrap_or(self.tick);
+        let stale_ago = u32::try_from(self.tick.saturating_sub(since)).unwrap_or(u32::MAX);
         // Too large even in MAX_PARTS ranges (a datagram limit far below any
         // real path's): nothing this tick; the ack window's keyframe follows.
-        let parts = encode_split(base_ago, &state.acked, &points, max_part)?;
+        let parts = encode_split(base_ago, stale_ago, &state.acked, &points, max_part)?;
         let digest = CarDamage::short_digest(damage.digest());
         let parts = parts
             .into_iter()
@@ -746,6 +752,8 @@ impl CarState {
         }
         self.base = Some(tick);
         self.in_flight.drain(..=k);
+        // Still behind if a newer state went out since (counted from then).
+        self.newer_since = self.in_flight.front().map(|(t, _)| *t);
     }
 }
 

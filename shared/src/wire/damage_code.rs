@@ -15,6 +15,7 @@
 //! | field | code |
 //! |---|---|
 //! | ticks from the baseline to the message's tick | exp-Golomb k = 2 |
+//! | ticks since the server first sent a state newer than the baseline | exp-Golomb k = 2 |
 //! | parts - 1 | exp-Golomb k = 0 |
 //! | part (only when parts > 1) | exp-Golomb k = 0 |
 //! | k of the values | 3 bits |
@@ -36,6 +37,10 @@ pub const MAX_PARTS: u32 = 255;
 pub struct DeltaHeader {
     /// The message's tick minus the baseline's (0: the baseline is the tick).
     pub base_ago: u32,
+    /// Ticks since the server first sent this client a state newer than
+    /// the baseline (0: now): how long the client has been behind what was
+    /// sent, for its staleness figures.
+    pub stale_ago: u32,
     /// This part's index.
     pub part: u32,
     /// Parts of this tick's delta (1: not split).
@@ -76,6 +81,7 @@ pub fn encode_delta(header: DeltaHeader, base: &[QDisp], changed: &[(u16, QDisp)
     let range = part_range(base.len(), header.part, header.parts);
     let mut w = BitWriter::default();
     w.write_eg(header.base_ago, 2);
+    w.write_eg(header.stale_ago, 2);
     w.write_eg(header.parts.saturating_sub(1), 0);
     if header.parts > 1 {
         w.write_eg(header.part, 0);
@@ -100,6 +106,7 @@ pub fn encode_delta(header: DeltaHeader, base: &[QDisp], changed: &[(u16, QDisp)
 /// (1, 2, 4, … up to [`MAX_PARTS`] ranges); `None` if even that does not fit.
 pub fn encode_split(
     base_ago: u32,
+    stale_ago: u32,
     base: &[QDisp],
     changed: &[(u16, QDisp)],
     max_bytes: usize,
@@ -117,6 +124,7 @@ pub fn encode_split(
                     .count();
             let header = DeltaHeader {
                 base_ago,
+                stale_ago,
                 part,
                 parts,
             };
@@ -141,6 +149,7 @@ pub fn decode_header(packed: &[u8]) -> Result<DeltaHeader, WireError> {
 
 fn read_header(r: &mut BitReader<'_>) -> Result<DeltaHeader, WireError> {
     let base_ago = r.read_eg(2)?;
+    let stale_ago = r.read_eg(2)?;
     let parts = r.read_eg(0)?.saturating_add(1);
     if parts > MAX_PARTS {
         return Err(WireError::OutOfRange("damage parts"));
@@ -151,6 +160,7 @@ fn read_header(r: &mut BitReader<'_>) -> Result<DeltaHeader, WireError> {
     }
     Ok(DeltaHeader {
         base_ago,
+        stale_ago,
         part,
         parts,
     })
@@ -220,6 +230,7 @@ mod tests {
             .collect();
         let h = DeltaHeader {
             base_ago: 6,
+            stale_ago: 3,
             part: 0,
             parts: 1,
         };
@@ -243,7 +254,7 @@ mod tests {
         let all: Vec<(u16, QDisp)> = (0..512u16)
             .map(|i| (i, QDisp([i32::from(i) * 7, -300, 1000 - i32::from(i)])))
             .collect();
-        let parts = encode_split(0, &b, &all, 400).unwrap();
+        let parts = encode_split(0, 0, &b, &all, 400).unwrap();
         assert!(parts.len() > 1 && parts.iter().all(|p| p.len() <= 400));
         let mut got = Vec::new();
         for (k, p) in parts.iter().enumerate() {
@@ -255,7 +266,7 @@ mod tests {
             got.extend(pts);
         }
         assert_eq!(got, all);
-        assert!(encode_split(0, &b, &all, 2).is_none());
+        assert!(encode_split(0, 0, &b, &all, 2).is_none());
     }
 
     #[test]
@@ -263,11 +274,13 @@ mod tests {
         let b = base(10);
         let h = DeltaHeader {
             base_ago: 0,
+            stale_ago: 0,
             part: 0,
             parts: 1,
         };
         // An index past the end.
         let mut w = BitWriter::default();
+        w.write_eg(0, 2);
         w.write_eg(0, 2);
         w.write_eg(0, 0);
         w.write(0, 3);
