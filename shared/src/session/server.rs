@@ -496,6 +496,18 @@ impl ServerSession {
         let mut wanted: Vec<Wanted> = Vec::new();
         for i in 0..self.cars.len() {
             let id = CarId(i as u32);
+            if damage_due {
+                // Caught up (nothing changed since the baseline): not behind.
+                let state = &mut self.cars[i];
+                let current = state.base.is_some_and(|b| {
+                    world
+                        .damage(id)
+                        .is_ok_and(|d| d.changed_since(b).next().is_none())
+                });
+                if current {
+                    state.newer_since = None;
+                }
+            }
             let (damage, points) = if damage_due {
                 self.damage_entry(world, i, max_part).unwrap_or_default()
             } else {
