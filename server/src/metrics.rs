@@ -284,6 +284,7 @@ pub fn reason_label(r: DisconnectReason) -> &'static str {
         DisconnectReason::Flooding => "flooding",
         DisconnectReason::Timeout => "timeout",
         DisconnectReason::DuplicateIdentity => "duplicate_identity",
+        DisconnectReason::AckTimeout => "ack_timeout",
     }
 }
 

@@ -33,7 +33,8 @@ fn near_messages() -> impl Strategy<Value = Vec<u8>> {
             input: WireInput::default()
         })),
         Just(encode_client(&ClientMsg::Ack {
-            cars: vec![(0, 4), (1, 9)]
+            cars: vec![(0, 4), (1, 9)],
+            transforms: 7
         })),
         Just(encode_client(&ClientMsg::Bye)),
     ];
