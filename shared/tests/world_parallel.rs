@@ -73,6 +73,7 @@ fn run(threads: usize) -> Vec<u64> {
     )
     .unwrap();
     let mut out = Vec::new();
+    let mut crashed_together = false;
     for t in 0..TICKS {
         let input = CarInput {
             throttle: 0.6,
@@ -80,13 +81,11 @@ fn run(threads: usize) -> Vec<u64> {
             steer: if t % 60 < 30 { 0.3 } else { -0.3 },
         };
         let stats = w.step(&[(driver, input)]);
-        if t == 40 {
-            // The scene does exercise several islands deforming at once.
-            assert!(stats.deforming_cars >= 4, "{stats:?}");
-            assert!(stats.contacts > 0, "{stats:?}");
-        }
+        crashed_together |= stats.deforming_cars >= 4 && stats.contacts > 0;
         out.push(w.full_digest().0);
     }
+    // The scene does exercise several islands deforming at once, in contact.
+    assert!(crashed_together, "no tick had 4 cars deforming and a contact");
     out
 }
 

@@ -156,6 +156,10 @@ fn drained(open: usize) -> impl Fn(&crumple_server::Bookkeeping) -> bool {
 async fn churn_leaves_bookkeeping_flat() {
     let mut args = test_args();
     args.max_clients = 1;
+    // The holder of the one slot reads nothing and acks nothing: it must
+    // not be dropped for that while the churn runs (a loaded machine takes
+    // longer than the default ack timeout), or its slot would free up.
+    args.ack_timeout_s = 3600.0;
     args.token_secret = Some(SECRET.to_owned());
     let server = crumple_server::start(args).await.unwrap();
     let addr = server.local_addr;
