@@ -85,7 +85,10 @@ fn run(threads: usize) -> Vec<u64> {
         out.push(w.full_digest().0);
     }
     // The scene does exercise several islands deforming at once, in contact.
-    assert!(crashed_together, "no tick had 4 cars deforming and a contact");
+    assert!(
+        crashed_together,
+        "no tick had 4 cars deforming and a contact"
+    );
     out
 }
 
