@@ -5,23 +5,24 @@
 
 #![allow(clippy::unwrap_used)] // tests unwrap what they set up
 
+mod session_support;
+
+use session_support::Scripted;
+
 use std::sync::Arc;
 
 use crumple_shared::mesh::default_car;
 use crumple_shared::session::sim_link::{Impairment, SimPipe};
 use crumple_shared::session::{
-    Channel, ClientEvent, ClientSession, ReplicaSource, ServerEvent, ServerSession, SessionParams,
+    Channel, ClientEvent, ClientSession, ServerEvent, ServerSession, SessionParams,
 };
 use crumple_shared::skin::{SkinParams, SkinWeights, Skinner};
 use crumple_shared::wire::{
     decode_client, encode_client, framing::frame, ClientMsg, DisconnectReason, WireInput,
     MAX_CLIENT_FRAME, PROTOCOL_VERSION,
 };
-use crumple_shared::world::{
-    CarId, CarInput, CarModel, CarSnapshot, DamageState, Obstacle, Spawn, World, WorldError,
-    WorldParams,
-};
-use glam::{Quat, Vec3};
+use crumple_shared::world::{CarId, CarInput, CarModel, Obstacle, Spawn, World, WorldParams};
+use glam::Vec3;
 
 const PERFECT: Impairment = Impairment::NONE;
 
@@ -371,69 +372,6 @@ fn hostile_messages_close_with_a_reason() {
         s.handle_datagram(0, &ok).unwrap_err().reason(),
         DisconnectReason::OutOfOrder
     );
-}
-
-/// A scripted world for exact timing: cars at rest whose damage changes at
-/// chosen ticks (no physics).
-struct Scripted {
-    tick: u64,
-    models: Vec<Arc<CarModel>>,
-    damage: Vec<DamageState>,
-    disp: Vec<Vec<Vec3>>,
-}
-
-impl Scripted {
-    fn new(cars: usize) -> Self {
-        let model = Arc::new(CarModel::new(&default_car(), 60, 1270.0).unwrap());
-        let n = model.control.rest.len();
-        Self {
-            tick: 0,
-            models: vec![model; cars],
-            damage: vec![DamageState::new(n); cars],
-            disp: vec![vec![Vec3::ZERO; n]; cars],
-        }
-    }
-
-    /// One tick; `push`: `(car, point, metres)` added to a point's displacement.
-    fn step(&mut self, push: &[(usize, usize, Vec3)]) {
-        self.tick += 1;
-        for &(car, point, by) in push {
-            let n = self.disp[car].len();
-            self.disp[car][point % n] += by;
-        }
-        for (d, disp) in self.damage.iter_mut().zip(&self.disp) {
-            d.update(disp, self.tick);
-        }
-    }
-}
-
-impl ReplicaSource for Scripted {
-    fn tick(&self) -> u64 {
-        self.tick
-    }
-    fn car_count(&self) -> usize {
-        self.models.len()
-    }
-    fn model(&self, id: CarId) -> Result<&Arc<CarModel>, WorldError> {
-        self.models
-            .get(id.0 as usize)
-            .ok_or(WorldError::NoSuchCar(id.0))
-    }
-    fn damage(&self, id: CarId) -> Result<&DamageState, WorldError> {
-        self.damage
-            .get(id.0 as usize)
-            .ok_or(WorldError::NoSuchCar(id.0))
-    }
-    fn snapshot(&self, id: CarId) -> Result<CarSnapshot, WorldError> {
-        self.model(id)?;
-        Ok(CarSnapshot {
-            position: Vec3::new(5.0 * id.0 as f32, 0.0, 0.0),
-            rotation: Quat::IDENTITY,
-            linvel: Vec3::ZERO,
-            angvel: Vec3::ZERO,
-            at_rest: true,
-        })
-    }
 }
 
 /// Worst round trip of [`Impairment::NONE`]'s delay (20 ms plus up to 10 ms
