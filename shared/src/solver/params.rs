@@ -41,10 +41,12 @@ pub struct SimParams {
     /// for the stiffest element's angular frequency ω ("Small Steps",
     /// Macklin et al. 2019).
     pub stability_beta: f32,
-    /// A car's deformation may sleep once every point moves slower than this
-    /// (m/s)...
+    /// A car's deformation sleeps once no point (and, while it touches
+    /// something, not its body either) has moved further than this speed
+    /// allows (m/s)...
     pub sleep_speed_m_s: f32,
-    /// ...for this many consecutive ticks with no contact.
+    /// ...over a window of this many ticks (trembling in place passes,
+    /// creeping anywhere does not).
     pub sleep_ticks: u32,
 }
 

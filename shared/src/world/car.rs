@@ -4,6 +4,7 @@
 use std::sync::Arc;
 
 use glam::Vec3;
+use parry3d::math::Pose;
 use rapier3d::control::DynamicRayCastVehicleController;
 use rapier3d::prelude::{ColliderHandle, RigidBodyHandle};
 
@@ -20,8 +21,10 @@ pub(super) struct Car {
     pub(super) vehicle: DynamicRayCastVehicleController,
     pub(super) deform: Deformable,
     pub(super) input: CarInput,
-    /// Consecutive ticks with settled points and no contact.
+    /// Ticks since the settling window began (see phase 8 of the step).
     pub(super) settled_ticks: u32,
+    /// Where the body and the points were when the settling window began.
+    pub(super) settle_anchor: Option<(Pose, Vec<Vec3>)>,
     /// The deformation sleeps: no substeps until something comes near.
     pub(super) asleep: bool,
     /// Control points when the collision hull was last rebuilt.
@@ -31,4 +34,7 @@ pub(super) struct Car {
     pub(super) damage: DamageState,
     /// Points in contact during the last tick.
     pub(super) contacts: u32,
+    /// Where this tick's substeps left the body (set by the deformation
+    /// phase, taken by the rigid-body phase).
+    pub(super) handed_back: Option<Pose>,
 }

@@ -255,6 +255,8 @@ impl World {
             asleep: false,
             damage: DamageState::new(n),
             contacts: 0,
+            handed_back: None,
+            settle_anchor: None,
         });
         Ok(id)
     }

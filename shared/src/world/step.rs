@@ -121,7 +121,25 @@ impl World {
             car.vehicle.update_vehicle(dt, q);
         }
 
-        // 6. rigid bodies (this also refreshes the query tree)
+        // 6. rigid bodies (this also refreshes the query tree). The substeps
+        // integrated the positions of the cars they moved over this tick;
+        // the wheels' impulses and gravity act on those cars' velocities
+        // only, as XPBD's velocity pass does (applied to the positions as
+        // well, the brakes would pull a car back over the distance a
+        // contact's push moved it, and a braked car resting against a wall
+        // would hold a push that never relaxes). The pose is placed so that
+        // rapier's integration with the final velocities lands where the
+        // substeps did, plus what rapier's own contacts add.
+        let g = self.physics.gravity * dt;
+        for car in &mut self.cars {
+            let Some(end) = car.handed_back.take() else {
+                continue;
+            };
+            let rb = &mut self.physics.bodies[car.body];
+            let (lin, ang) = (rb.linvel() + g, rb.angvel());
+            let rot = (glam::Quat::from_scaled_axis(-ang * dt) * end.rotation).normalize();
+            rb.set_position(Pose::from_parts(end.translation - lin * dt, rot), false);
+        }
         self.physics.step();
         self.queries_stale = false;
 
@@ -172,6 +190,13 @@ impl World {
         for &i in islands.iter().flatten() {
             deformed[i] = true;
         }
+        // Settling is judged over a window of `sleep_ticks`: a car settles
+        // when neither its points nor (if it is in contact) its body have
+        // moved further than the sleep speed allows over the window since it
+        // began. A point pressed against a wall trembles by a fraction of a
+        // millimetre from tick to tick, faster than the sleep speed but
+        // going nowhere; a creep that goes somewhere restarts the window.
+        let reach = sim.sleep_speed_m_s * dt * sim.sleep_ticks as f32;
         for (car, &active) in self.cars.iter_mut().zip(&deformed) {
             if car.asleep {
                 continue;
@@ -183,16 +208,38 @@ impl World {
                     .collect();
                 stats.changed_points += car.damage.update(&disp, self.tick);
             }
-            let settled = car.contacts == 0
-                && car
-                    .deform
-                    .velocities()
-                    .iter()
-                    .all(|v| v.length() < sim.sleep_speed_m_s);
-            car.settled_ticks = if settled { car.settled_ticks + 1 } else { 0 };
+            // A car on its wheels alone may drive on (its body is rapier's);
+            // one in contact must also have stopped (pressed against a wall
+            // or another car, braked).
+            let rb = &mut self.physics.bodies[car.body];
+            let pose = *rb.position();
+            let radius = car.model.half_extents().length();
+            let within = |anchor: &(Pose, Vec<Vec3>)| {
+                let (start, points) = anchor;
+                let turn = (pose.rotation * start.rotation.inverse()).to_scaled_axis();
+                let points_still = (car.deform.positions().iter())
+                    .zip(points)
+                    .all(|(p, q)| p.distance_squared(*q) < reach * reach);
+                let body_still = pose.translation.distance(start.translation) < reach
+                    && turn.length() * radius < reach;
+                points_still && (car.contacts == 0 || body_still)
+            };
+            match &car.settle_anchor {
+                Some(anchor) if within(anchor) => car.settled_ticks += 1,
+                _ => {
+                    car.settle_anchor = Some((pose, car.deform.positions().to_vec()));
+                    car.settled_ticks = 0;
+                }
+            }
             if car.settled_ticks >= sim.sleep_ticks {
                 car.asleep = true;
+                car.settle_anchor = None;
                 car.deform.freeze();
+                if car.contacts > 0 {
+                    // Resting contact: the body sleeps with the points, until
+                    // input or a car coming near wakes it.
+                    rb.sleep();
+                }
             }
         }
         stats
@@ -383,7 +430,6 @@ impl World {
             done.sort_by_key(|d| d.0);
             done.into_iter().map(|d| d.1).collect()
         };
-        let dt = self.params.sim.dt;
         for (island, (cars, out)) in islands.iter().zip(outs) {
             for (k, car) in cars.into_iter().enumerate() {
                 car.contacts = out.touched[k];
@@ -395,14 +441,15 @@ impl World {
                 if out.touched[k] == 0 && m.lin == s.lin && m.ang == s.ang {
                     continue;
                 }
-                // Hand the coupled motion back to rapier: velocities as they
-                // ended, and the pose placed so that rapier's own integration
-                // over the tick lands where the substeps did.
+                // Hand the coupled motion back to rapier: the pose where the
+                // substeps left it (the wheels' ray casts start there) and
+                // the velocities as they ended; phase 6 places the pose
+                // again once the wheels have acted.
                 let rb = &mut self.physics.bodies[car.body];
-                let pre_rot = (glam::Quat::from_scaled_axis(-m.ang * dt) * m.rot).normalize();
-                rb.set_position(Pose::from_parts(m.pos - m.lin * dt, pre_rot), true);
+                rb.set_position(Pose::from_parts(m.pos, m.rot), true);
                 rb.set_linvel(m.lin, true);
                 rb.set_angvel(m.ang, true);
+                car.handed_back = Some(Pose::from_parts(m.pos, m.rot));
             }
             debug_assert!(!island.is_empty());
         }
