@@ -76,3 +76,76 @@ fn every_car_sleeps_within_three_seconds_of_the_ai_stopping() {
         );
     }
 }
+
+/// Every car driven like the bots drive (near full throttle, a random steer
+/// held for 0.5-2 s, reversing one time in five) for 32 s at the server's
+/// 60 Hz, then braked: the cars end in piles against the walls and each
+/// other. Returns, per car, the tick its damage last changed and whether
+/// its body sleeps at the end (10 s after braking).
+fn bot_pile(seed: u64) -> Vec<(u64, bool)> {
+    use crumple_shared::rng::SplitMix64;
+    let hz = 60;
+    let mut arena = Arena::build(8, 60, hz).unwrap();
+    let mut rngs: Vec<SplitMix64> = (0..8).map(|i| SplitMix64::new(seed * 1000 + i)).collect();
+    let mut held = vec![(CarInput::default(), 0u32); 8];
+    let brake_at = 32 * u64::from(hz);
+    let mut last = vec![None; 8];
+    let mut last_change = vec![0u64; 8];
+    for tick in 0..brake_at + 10 * u64::from(hz) {
+        let inputs: Vec<_> = (arena.cars.iter().zip(&mut rngs).zip(&mut held))
+            .map(|((&car, rng), (input, left))| {
+                if tick >= brake_at {
+                    return (car, BRAKE);
+                }
+                if *left == 0 {
+                    let throttle = if rng.unit() < 0.2 { -0.6 } else { 0.9 };
+                    let steer = rng.unit() * 2.0 - 1.0;
+                    *input = CarInput {
+                        throttle,
+                        brake: 0.0,
+                        steer,
+                    };
+                    *left = 30 + (rng.unit() * 90.0) as u32;
+                }
+                *left -= 1;
+                (car, *input)
+            })
+            .collect();
+        arena.world.step(&inputs);
+        for (i, &car) in arena.cars.iter().enumerate() {
+            let d = Some(arena.world.damage(car).unwrap().digest());
+            if d != last[i] {
+                last[i] = d;
+                last_change[i] = tick;
+            }
+        }
+    }
+    (arena.cars.iter().zip(last_change))
+        .map(|(&car, t)| (t, arena.world.snapshot(car).unwrap().at_rest))
+        .collect()
+}
+
+const BRAKE: CarInput = CarInput {
+    throttle: 0.0,
+    brake: 1.0,
+    steer: 0.0,
+};
+
+/// The issue-8 acceptance's ending without a network: bots brake 8 s before
+/// the server stops. Seed 2 leaves two cars leaning on each other (without
+/// friction between cars they slid along each other for 11 s); seed 4 two
+/// cars wedged in a corner (put to sleep one at a time, each woke the other
+/// for ever). Every car must sleep, its damage settled, within 6 s.
+#[test]
+fn cars_the_bots_leave_in_piles_sleep_within_six_seconds_of_braking() {
+    for seed in [2, 4] {
+        let cars = bot_pile(seed);
+        println!("seed {seed}: (last change tick, asleep) {cars:?}; braked at tick 1920");
+        for (i, &(changed, asleep)) in cars.iter().enumerate() {
+            assert!(
+                asleep && changed <= 1920 + 6 * 60,
+                "seed {seed}, car {i}: damage last changed at tick {changed} (braked at 1920), asleep {asleep}"
+            );
+        }
+    }
+}

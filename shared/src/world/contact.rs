@@ -38,8 +38,9 @@ pub(super) struct Target<'a> {
     pub(super) min: Vec3,
     /// World AABB of the shape (quick reject).
     pub(super) max: Vec3,
-    /// The other car's index, or `None` for a static obstacle.
-    pub(super) car: Option<usize>,
+    /// The other car's index in the island and its motion in this substep,
+    /// or `None` for a static obstacle.
+    pub(super) car: Option<(usize, Motion)>,
     /// The ground: it deforms the points but does not push the body (rapier
     /// carries the body on its wheels and its collision hull), so a dent
     /// bulging downwards cannot lift the car.
@@ -217,9 +218,9 @@ pub(super) fn project_points(
             local += delta;
         }
     }
-    // Per static obstacle: the normal impulse it gave and where, for one
-    // friction impulse (per-point friction impulses, each stopping the
-    // sliding on its own, would add up to many times too much).
+    // Per target: the normal impulse it gave and where, for one friction
+    // impulse (per-point friction impulses, each stopping the sliding on
+    // its own, would add up to many times too much).
     let mut friction: Vec<(f32, Vec3, Vec3)> = vec![(0.0, Vec3::ZERO, Vec3::ZERO); targets.len()];
     let mut touching = 0;
     for (i, target) in hit.iter().enumerate() {
@@ -240,34 +241,44 @@ pub(super) fn project_points(
         let at = motion.to_world(deform.positions()[i]);
         let impulse = n * (deform.mass(i) * into / h);
         motion.apply_impulse(impulse, at);
-        match t.car {
-            Some(car) => reactions.push(Reaction {
+        if let Some((car, _)) = t.car {
+            reactions.push(Reaction {
                 car,
                 impulse: -impulse,
                 at,
-            }),
-            None => {
-                let f = &mut friction[k];
-                let j = impulse.length();
-                *f = (f.0 + j, f.1 + at * j, f.2 + impulse);
-            }
+            });
         }
+        let f = &mut friction[k];
+        let j = impulse.length();
+        *f = (f.0 + j, f.1 + at * j, f.2 + impulse);
     }
-    // Coulomb friction against each static obstacle: oppose the body's
-    // sliding at the contact's centre, never beyond stopping it.
-    for (j_n, moment, sum) in friction {
+    // Coulomb friction against each target: oppose the sliding at the
+    // contact's centre (relative to the other car, if it is one), never
+    // beyond stopping it. Without it between cars, two braked cars left
+    // leaning on each other slid apart along the contact for seconds.
+    for (k, (j_n, moment, sum)) in friction.into_iter().enumerate() {
         if j_n <= 0.0 {
             continue;
         }
         let at = moment / j_n;
         let n = sum.normalize_or_zero();
-        let v = motion.velocity_at(at);
+        let other = targets[k].car;
+        let v = motion.velocity_at(at) - other.map_or(Vec3::ZERO, |(_, m)| m.velocity_at(at));
         let vt = v - n * v.dot(n);
         let speed = vt.length();
         if speed > 1e-6 {
             let dir = vt / speed;
-            let stop = speed / motion.inv_effective_mass(dir, at);
-            motion.apply_impulse(-dir * stop.min(FRICTION * j_n), at);
+            let w = motion.inv_effective_mass(dir, at)
+                + other.map_or(0.0, |(_, m)| m.inv_effective_mass(dir, at));
+            let impulse = -dir * (speed / w).min(FRICTION * j_n);
+            motion.apply_impulse(impulse, at);
+            if let Some((car, _)) = other {
+                reactions.push(Reaction {
+                    car,
+                    impulse: -impulse,
+                    at,
+                });
+            }
         }
     }
     touching
@@ -305,7 +316,7 @@ pub(super) fn resolve_bottoming(
             }
             let j = n * (-vn / w);
             motion.apply_impulse(j, world);
-            if let Some(car) = t.car {
+            if let Some((car, _)) = t.car {
                 reactions.push(Reaction {
                     car,
                     impulse: -j,

@@ -211,8 +211,7 @@ impl World {
             // A car on its wheels alone may drive on (its body is rapier's);
             // one in contact must also have stopped (pressed against a wall
             // or another car, braked).
-            let rb = &mut self.physics.bodies[car.body];
-            let pose = *rb.position();
+            let pose = *self.physics.bodies[car.body].position();
             let radius = car.model.half_extents().length();
             let within = |anchor: &(Pose, Vec<Vec3>)| {
                 let (start, points) = anchor;
@@ -231,14 +230,23 @@ impl World {
                     car.settled_ticks = 0;
                 }
             }
-            if car.settled_ticks >= sim.sleep_ticks {
+        }
+        // An island sleeps as a whole once every car in it has settled
+        // (a car put to sleep alone would be woken by a settling neighbour
+        // in its island, and the two would wake each other for ever).
+        for island in &islands {
+            if !(island.iter()).all(|&i| self.cars[i].settled_ticks >= sim.sleep_ticks) {
+                continue;
+            }
+            for &i in island {
+                let car = &mut self.cars[i];
                 car.asleep = true;
                 car.settle_anchor = None;
                 car.deform.freeze();
                 if car.contacts > 0 {
                     // Resting contact: the body sleeps with the points, until
                     // input or a car coming near wakes it.
-                    rb.sleep();
+                    self.physics.bodies[car.body].sleep();
                 }
             }
         }
@@ -591,7 +599,7 @@ impl IslandCtx<'_> {
                         prev_pose,
                         min: aabb.mins,
                         max: aabb.maxs,
-                        car: Some(kj),
+                        car: Some((kj, motions[kj])),
                         ground: false,
                     });
                 }
