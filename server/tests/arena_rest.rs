@@ -89,8 +89,8 @@ fn bot_pile(seed: u64) -> Vec<(u64, bool)> {
     let mut rngs: Vec<SplitMix64> = (0..8).map(|i| SplitMix64::new(seed * 1000 + i)).collect();
     let mut held = vec![(CarInput::default(), 0u32); 8];
     let brake_at = 32 * u64::from(hz);
-    let mut last = vec![None; 8];
-    let mut last_change = vec![0u64; 8];
+    let mut last = [None; 8];
+    let mut last_change = [0u64; 8];
     for tick in 0..brake_at + 10 * u64::from(hz) {
         let inputs: Vec<_> = (arena.cars.iter().zip(&mut rngs).zip(&mut held))
             .map(|((&car, rng), (input, left))| {
