@@ -21,7 +21,7 @@ use crumple_shared::auth::Keyring;
 use crumple_shared::digest::Digest;
 use crumple_shared::quant::QDisp;
 use crumple_shared::session::{Channel, ServerEvent, ServerSession, SessionError, SessionParams};
-use crumple_shared::wire::DisconnectReason;
+use crumple_shared::wire::{DisconnectReason, Role};
 use crumple_shared::world::{CarId, CarInput, WorldError};
 
 use crate::admission::{Admission, AdmissionLimits, AdmissionSizes, SlotError};
@@ -693,7 +693,7 @@ impl ServerState {
                 .and_then(|c| c.session.poll_event())
             {
                 match ev {
-                    ServerEvent::Hello { token } => self.on_hello(id, &token, now_unix),
+                    ServerEvent::Hello { token, role } => self.on_hello(id, &token, role, now_unix),
                     ServerEvent::Input { car, input } => match self.driven.get_mut(&car) {
                         Some((owner, slot)) if *owner == id => *slot = input,
                         _ => {
@@ -723,8 +723,10 @@ impl ServerState {
     }
 
     /// A hello: checks the token, settles a second session of the same
-    /// subject, takes a slot and accepts the client (or rejects it).
-    fn on_hello(&mut self, id: u32, token: &str, now_unix: u64) {
+    /// subject, takes a slot and accepts the client (or rejects it). A
+    /// driver gets the lowest free car (none if every car is driven); a
+    /// spectator never gets one but holds a slot like any client.
+    fn on_hello(&mut self, id: u32, token: &str, role: Role, now_unix: u64) {
         let now = Instant::now();
         let subject = match &self.keyring {
             Some(k) => match k.verify(token, now_unix) {
@@ -780,7 +782,10 @@ impl ServerState {
             // The transport ended already; its Closed event follows.
             Err(SlotError::Gone(_)) => return,
         }
-        let car = self.free_car();
+        let car = match role {
+            Role::Driver => self.free_car(),
+            Role::Spectator => None,
+        };
         let Some(c) = self.clients.get_mut(&id) else {
             return;
         };
@@ -796,7 +801,7 @@ impl ServerState {
         if let Some(a) = &self.agones {
             a.player_connect(&subject);
         }
-        info!(conn = id, %subject, remote = %c.remote, car = ?car.map(|c| c.0), "client accepted");
+        info!(conn = id, %subject, remote = %c.remote, ?role, car = ?car.map(|c| c.0), "client accepted");
     }
 
     fn reject(&mut self, id: u32, reason: DisconnectReason) {

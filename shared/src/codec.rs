@@ -59,6 +59,15 @@ pub fn decode<T: DeserializeOwned>(bytes: &[u8], limit: usize) -> Result<T, Code
     Ok(value)
 }
 
+/// Decodes one value from the start of `bytes`, ignoring what follows (for
+/// reading the fields a message of another version shares with ours).
+pub fn decode_prefix<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, CodecError> {
+    let cfg = CONFIG.with_limit::<ALLOC_LIMIT>();
+    bincode::serde::decode_from_slice(bytes, cfg)
+        .map(|(value, _)| value)
+        .map_err(|e| CodecError::Decode(e.to_string()))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -15,7 +15,7 @@ use crate::mesh::default_car;
 use crate::session::{ClientSession, ServerEvent, ServerSession, SessionParams};
 use crate::wire::framing::{frame, FrameDecoder};
 use crate::wire::{
-    decode_client, decode_server, encode_client, ClientMsg, WireError, MAX_CLIENT_FRAME,
+    decode_client, decode_server, encode_client, ClientMsg, Role, WireError, MAX_CLIENT_FRAME,
     MAX_DATAGRAM, MAX_SERVER_FRAME, PROTOCOL_VERSION,
 };
 use crate::world::{CarId, CarModel, Spawn, World, WorldError, WorldParams};
@@ -177,6 +177,7 @@ pub fn server_session(world: &World, bytes: &[u8]) -> Result<(), Violation> {
     let hello = frame(&encode_client(&ClientMsg::Hello {
         protocol: PROTOCOL_VERSION,
         token: String::new(),
+        role: Role::Driver,
     }));
     s.handle_stream(&hello)
         .map_err(|e| Violation(format!("valid hello refused: {e}")))?;

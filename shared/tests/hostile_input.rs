@@ -11,7 +11,7 @@ use proptest::prelude::*;
 
 use crumple_shared::harness;
 use crumple_shared::wire::framing::frame;
-use crumple_shared::wire::{encode_client, ClientMsg, WireInput, PROTOCOL_VERSION};
+use crumple_shared::wire::{encode_client, ClientMsg, Role, WireInput, PROTOCOL_VERSION};
 use crumple_shared::world::World;
 
 fn world() -> &'static World {
@@ -25,7 +25,8 @@ fn near_messages() -> impl Strategy<Value = Vec<u8>> {
     let msgs = prop_oneof![
         Just(encode_client(&ClientMsg::Hello {
             protocol: PROTOCOL_VERSION,
-            token: "ann.5.00".into()
+            token: "ann.5.00".into(),
+            role: Role::Driver,
         })),
         Just(encode_client(&ClientMsg::Input {
             seq: 3,

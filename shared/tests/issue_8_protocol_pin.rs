@@ -1,5 +1,6 @@
-//! Issue 8, Deliver 9: the protocol version is pinned together with the
-//! damage quantum and the encoded bytes of one message of each kind. A
+//! Issue 8, Deliver 9 (and issue 11: the hello's role, version 4): the
+//! protocol version is pinned together with the damage quantum and the
+//! encoded bytes of one message of each kind. A
 //! format change that does not bump `PROTOCOL_VERSION` fails here: change
 //! the bytes below *and* the version together.
 
@@ -9,7 +10,7 @@ use crumple_shared::wire::damage_code::{encode_delta, DeltaHeader};
 use crumple_shared::wire::transform::{pack_transforms, QTransform, TransformEntry, TransformRef};
 use crumple_shared::wire::{
     encode_client, encode_server, CarDamage, ClientMsg, DisconnectReason, KeyframeCar, MeshData,
-    ModelInfo, ServerMsg, WireError, WireInput, PROTOCOL_VERSION,
+    ModelInfo, Role, ServerMsg, WireError, WireInput, PROTOCOL_VERSION,
 };
 use glam::{Quat, Vec3};
 
@@ -25,6 +26,7 @@ fn messages() -> Vec<(&'static str, Vec<u8>)> {
             encode_client(&ClientMsg::Hello {
                 protocol: PROTOCOL_VERSION,
                 token: "tok".into(),
+                role: Role::Spectator,
             }),
         ),
         (
@@ -164,9 +166,9 @@ fn messages() -> Vec<(&'static str, Vec<u8>)> {
     ]
 }
 
-/// Version 3. Every kind of message, client then server, in kind order.
+/// Version 4 (3 had no role in the hello). Every kind of message, client then server, in kind order.
 const PINNED: &[(&str, &str)] = &[
-    ("hello", "000303746f6b"),
+    ("hello", "000403746f6b01"),
     ("input", "0107027f03fb"),
     ("ack", "020200fb2c010501fb2b01"),
     ("bye", "03"),
@@ -188,7 +190,7 @@ const PINNED: &[(&str, &str)] = &[
 
 #[test]
 fn the_protocol_version_pins_the_quantum_and_the_encodings() {
-    assert_eq!(PROTOCOL_VERSION, 3, "bump together with the bytes below");
+    assert_eq!(PROTOCOL_VERSION, 4, "bump together with the bytes below");
     assert_eq!(
         DISP_QUANTUM_M,
         1.0 / 1024.0,

@@ -18,7 +18,7 @@ use crumple_shared::session::{
 };
 use crumple_shared::skin::{SkinParams, SkinWeights, Skinner};
 use crumple_shared::wire::{
-    decode_client, encode_client, framing::frame, ClientMsg, DisconnectReason, WireInput,
+    decode_client, encode_client, framing::frame, ClientMsg, DisconnectReason, Role, WireInput,
     MAX_CLIENT_FRAME, PROTOCOL_VERSION,
 };
 use crumple_shared::world::{CarId, CarInput, CarModel, Obstacle, Spawn, World, WorldParams};
@@ -130,7 +130,7 @@ fn run(impair: Impairment, joins: &[u64], ticks: u64) -> Run {
             }
             while let Some(e) = p.server.poll_event() {
                 match e {
-                    ServerEvent::Hello { token } => {
+                    ServerEvent::Hello { token, .. } => {
                         assert!(token.starts_with("token-"));
                         let car = CarId(p.server.client());
                         p.server.accept(Some(car), &world);
@@ -261,6 +261,7 @@ fn accepted() -> (World, ServerSession) {
     s.handle_stream(&frame(&encode_client(&ClientMsg::Hello {
         protocol: PROTOCOL_VERSION,
         token: String::new(),
+        role: Role::Driver,
     })))
     .unwrap();
     assert!(matches!(s.poll_event(), Some(ServerEvent::Hello { .. })));
@@ -321,6 +322,7 @@ fn hostile_messages_close_with_a_reason() {
             encode_client(&ClientMsg::Hello {
                 protocol: PROTOCOL_VERSION,
                 token: String::new(),
+                role: Role::Driver,
             }),
             DisconnectReason::OutOfOrder,
         ),
@@ -362,6 +364,7 @@ fn hostile_messages_close_with_a_reason() {
     let hello = frame(&encode_client(&ClientMsg::Hello {
         protocol: 99,
         token: String::new(),
+        role: Role::Driver,
     }));
     assert_eq!(
         s.handle_stream(&hello).unwrap_err().reason(),

@@ -11,7 +11,7 @@ use crumple_client::{run_swarm, SwarmConfig};
 use crumple_server::limits::Limits;
 use crumple_shared::auth;
 use crumple_shared::wire::framing::frame;
-use crumple_shared::wire::{encode_client, ClientMsg, DisconnectReason, WireInput};
+use crumple_shared::wire::{encode_client, ClientMsg, DisconnectReason, Role, WireInput};
 use crumple_tests::{pin_of, raw_client, test_args, wait_close_code, RawError, TEST_TIMEOUT};
 
 const SECRET: &str = "e2e-secret";
@@ -152,6 +152,7 @@ async fn bad_input() {
     let hello_again = frame(&encode_client(&ClientMsg::Hello {
         protocol: 1,
         token: good.clone(),
+        role: Role::Driver,
     }));
     let mut huge = (1u32 << 20).to_le_bytes().to_vec();
     huge.extend_from_slice(&[0; 16]);

@@ -9,8 +9,8 @@ use crate::wire::damage_code::{decode_delta, decode_header};
 use crate::wire::framing::{frame, FrameDecoder};
 use crate::wire::transform::{unpack_transforms, QTransform, QtCode};
 use crate::wire::{
-    decode_server, encode_client, CarDamage, ClientMsg, DisconnectReason, ModelInfo, ServerMsg,
-    WireInput, MAX_DATAGRAM, MAX_SERVER_FRAME, PROTOCOL_VERSION,
+    decode_server, encode_client, CarDamage, ClientMsg, DisconnectReason, ModelInfo, Role,
+    ServerMsg, WireInput, MAX_DATAGRAM, MAX_SERVER_FRAME, PROTOCOL_VERSION,
 };
 use crate::world::{digest_points, CarInput};
 
@@ -100,6 +100,7 @@ pub struct MirrorCar {
 /// The client's protocol state machine (see the module docs).
 #[derive(Debug)]
 pub struct ClientSession {
+    role: Role,
     closed: Option<DisconnectReason>,
     welcomed: bool,
     car: Option<u32>,
@@ -135,13 +136,26 @@ pub struct ClientSession {
 }
 
 impl ClientSession {
-    /// A session that introduces itself with `token`.
+    /// A driver's session that introduces itself with `token` (it gets a car
+    /// if one is free).
     pub fn new(token: String) -> Self {
+        Self::with_role(token, Role::Driver)
+    }
+
+    /// A spectator's session: it never gets a car, and mirrors every car.
+    pub fn spectate(token: String) -> Self {
+        Self::with_role(token, Role::Spectator)
+    }
+
+    /// A session that introduces itself with `token` as `role`.
+    pub fn with_role(token: String, role: Role) -> Self {
         let hello = frame(&encode_client(&ClientMsg::Hello {
             protocol: PROTOCOL_VERSION,
             token,
+            role,
         }));
         Self {
+            role,
             closed: None,
             welcomed: false,
             car: None,
@@ -168,7 +182,17 @@ impl ClientSession {
         }
     }
 
-    /// The car we drive, once welcomed.
+    /// What we joined as.
+    pub fn role(&self) -> Role {
+        self.role
+    }
+
+    /// Whether the server has welcomed us.
+    pub fn is_welcomed(&self) -> bool {
+        self.welcomed
+    }
+
+    /// The car we drive, once welcomed (never one for a spectator).
     pub fn car(&self) -> Option<u32> {
         self.car
     }

@@ -11,8 +11,9 @@ use crate::wire::damage_code::encode_split;
 use crate::wire::framing::{frame, FrameDecoder};
 use crate::wire::transform::{entry_bits, pack_transforms, TransformEntry, TransformRef};
 use crate::wire::{
-    decode_client, encode_server, CarDamage, ClientMsg, DisconnectReason, KeyframeCar, ModelInfo,
-    QTransform, QtCode, ServerMsg, MAX_CLIENT_FRAME, PROTOCOL_VERSION,
+    decode_client, encode_server, hello_protocol, CarDamage, ClientMsg, DisconnectReason,
+    KeyframeCar, ModelInfo, QTransform, QtCode, Role, ServerMsg, MAX_CLIENT_FRAME,
+    PROTOCOL_VERSION,
 };
 use crate::world::{CarId, CarInput, CarModel};
 
@@ -44,6 +45,9 @@ pub enum ServerEvent {
     Hello {
         /// The token it presented.
         token: String,
+        /// What it joins as: a [`Role::Spectator`] is accepted with no car
+        /// (`accept(None, ..)`).
+        role: Role,
     },
     /// The newest input for the client's car.
     Input {
@@ -110,6 +114,7 @@ pub struct ServerSession {
     client: u32,
     params: SessionParams,
     phase: Phase,
+    role: Role,
     car: Option<CarId>,
     stream_in: FrameDecoder,
     events: VecDeque<ServerEvent>,
@@ -137,6 +142,7 @@ impl ServerSession {
             client,
             params,
             phase: Phase::AwaitHello,
+            role: Role::Driver,
             car: None,
             stream_in: FrameDecoder::new(MAX_CLIENT_FRAME),
             events: VecDeque::new(),
@@ -163,6 +169,11 @@ impl ServerSession {
     /// The car the client drives.
     pub fn car(&self) -> Option<CarId> {
         self.car
+    }
+
+    /// What the client said it joins as (a driver until its hello).
+    pub fn role(&self) -> Role {
+        self.role
     }
 
     /// Bytes handed out so far, by kind.
@@ -210,16 +221,31 @@ impl ServerSession {
         while let Some(f) = self.stream_in.next_frame() {
             let msg = match decode_client(&f, MAX_CLIENT_FRAME) {
                 Ok(m) => m,
+                // A hello of another version need not decode as ours.
+                Err(_)
+                    if self.phase == Phase::AwaitHello
+                        && hello_protocol(&f).is_some_and(|p| p != PROTOCOL_VERSION) =>
+                {
+                    return self.fail(SessionError::Protocol(DisconnectReason::ProtocolVersion));
+                }
                 Err(e) => return self.fail(SessionError::wire(e)),
             };
             match (msg, self.phase) {
-                (ClientMsg::Hello { protocol, token }, Phase::AwaitHello) => {
+                (
+                    ClientMsg::Hello {
+                        protocol,
+                        token,
+                        role,
+                    },
+                    Phase::AwaitHello,
+                ) => {
                     if protocol != PROTOCOL_VERSION {
                         return self
                             .fail(SessionError::Protocol(DisconnectReason::ProtocolVersion));
                     }
                     self.phase = Phase::AwaitAccept;
-                    self.events.push_back(ServerEvent::Hello { token });
+                    self.role = role;
+                    self.events.push_back(ServerEvent::Hello { token, role });
                 }
                 (ClientMsg::Bye, _) => {
                     self.close(DisconnectReason::ClientLeft);
@@ -298,12 +324,14 @@ impl ServerSession {
         self.events.pop_front()
     }
 
-    /// Accepts the client after its hello; it drives `car` (or only watches).
+    /// Accepts the client after its hello; it drives `car` (or only watches:
+    /// a [`Role::Spectator`] is always given none, whatever `car` says).
     /// Queues the welcome, every model and car, and a keyframe of all damage.
     pub fn accept(&mut self, car: Option<CarId>, world: &dyn ReplicaSource) {
         if self.phase != Phase::AwaitAccept {
             return;
         }
+        let car = car.filter(|_| self.role == Role::Driver);
         self.phase = Phase::Active;
         self.car = car;
         self.tick = world.tick();

@@ -45,15 +45,30 @@ impl WireInput {
     }
 }
 
+/// What a client joins as (in its [`ClientMsg::Hello`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub enum Role {
+    /// Drives a car if one is free (a full server of cars still admits it
+    /// as a watcher: its welcome then carries no car).
+    #[default]
+    Driver,
+    /// Never gets a car: it takes a client slot and is sent every car's
+    /// damage and transforms, and any input it sends is
+    /// [`DisconnectReason::NotYourCar`].
+    Spectator,
+}
+
 /// From a client to the server.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub enum ClientMsg {
-    /// First message on the stream: protocol version and access token.
+    /// First message on the stream: protocol version, access token and role.
     Hello {
         /// [`super::PROTOCOL_VERSION`] of the client.
         protocol: u16,
         /// Access token (empty when the server needs none).
         token: String,
+        /// Driver or spectator (since protocol 4).
+        role: Role,
     },
     /// Datagram: the newest input for the client's car.
     Input {
@@ -355,6 +370,22 @@ pub fn encode_server(msg: &ServerMsg) -> Vec<u8> {
     codec::encode(msg).unwrap_or_default()
 }
 
+/// The protocol version a hello frame announces, read from its start only:
+/// a hello of another version may have other fields after it (protocol 3's
+/// had no role), and is then refused for its version, not as malformed.
+/// `None` if the bytes do not start like a hello.
+pub fn hello_protocol(bytes: &[u8]) -> Option<u16> {
+    /// The fields every version's hello starts with.
+    #[derive(Deserialize)]
+    enum HelloHead {
+        Hello { protocol: u16 },
+    }
+    match codec::decode_prefix::<HelloHead>(bytes) {
+        Ok(HelloHead::Hello { protocol }) => Some(protocol),
+        Err(_) => None,
+    }
+}
+
 /// Decodes a client message of at most `limit` bytes and checks its values.
 pub fn decode_client(bytes: &[u8], limit: usize) -> Result<ClientMsg, WireError> {
     let msg: ClientMsg = decode(bytes, CLIENT_KINDS, limit)?;
@@ -426,6 +457,7 @@ mod tests {
         let hello = encode_client(&ClientMsg::Hello {
             protocol: 1,
             token: "x".repeat(MAX_TOKEN_LEN + 1),
+            role: Role::Driver,
         });
         assert!(matches!(
             decode_client(&hello, 4096),
@@ -435,6 +467,29 @@ mod tests {
             decode_client(&hello, 10),
             Err(WireError::TooLarge { .. })
         ));
+    }
+
+    #[test]
+    fn a_hello_of_any_version_shows_its_version() {
+        let hello = encode_client(&ClientMsg::Hello {
+            protocol: 4,
+            token: "tok".into(),
+            role: Role::Spectator,
+        });
+        assert_eq!(hello_protocol(&hello), Some(4));
+        // Protocol 3's hello: kind, version, token, no role.
+        let v3 = [0u8, 3, 3, b't', b'o', b'k'];
+        assert!(decode_client(&v3, 100).is_err());
+        assert_eq!(hello_protocol(&v3), Some(3));
+        // A version over 250 (a varint of three bytes).
+        let big = encode_client(&ClientMsg::Hello {
+            protocol: 9000,
+            token: String::new(),
+            role: Role::Driver,
+        });
+        assert_eq!(hello_protocol(&big), Some(9000));
+        assert_eq!(hello_protocol(&encode_client(&ClientMsg::Bye)), None);
+        assert_eq!(hello_protocol(&[]), None);
     }
 
     #[test]

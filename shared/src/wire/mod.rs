@@ -23,17 +23,18 @@ pub mod transform;
 
 pub use error::WireError;
 pub use messages::{
-    decode_client, decode_server, encode_client, encode_server, CarDamage, ClientMsg,
-    DisconnectReason, KeyframeCar, MeshData, ModelInfo, ServerMsg, WireInput, MAX_MESH_BYTES,
+    decode_client, decode_server, encode_client, encode_server, hello_protocol, CarDamage,
+    ClientMsg, DisconnectReason, KeyframeCar, MeshData, ModelInfo, Role, ServerMsg, WireInput,
+    MAX_MESH_BYTES,
 };
 pub use transform::{QTransform, QtCode};
 
 /// Protocol version; a client with another version is refused (2: the
 /// damage quantum is 2^-10 m, render meshes ride the stream; 3: damage and
 /// transforms coded against acknowledged baselines, acks carry transforms,
-/// damage split by point ranges; pinned with the encodings in
-/// `tests/issue_8_protocol_pin.rs`).
-pub const PROTOCOL_VERSION: u16 = 3;
+/// damage split by point ranges; 4: the hello carries a [`Role`], driver or
+/// spectator; pinned with the encodings in `tests/issue_8_protocol_pin.rs`).
+pub const PROTOCOL_VERSION: u16 = 4;
 /// Largest frame a client may send on its stream, bytes.
 pub const MAX_CLIENT_FRAME: usize = 4 * 1024;
 /// Largest frame the server sends on a stream, bytes (a keyframe of many cars).
