@@ -8,6 +8,7 @@
 //! its digest must equal the server's [`ModelInfo::mesh_digest`].
 
 use std::collections::BTreeMap;
+use std::ops::Range;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
@@ -66,6 +67,8 @@ pub struct MeshMirror {
     assets: Option<PathBuf>,
     models: BTreeMap<u32, Arc<ModelMesh>>,
     cars: BTreeMap<u32, Skinner>,
+    /// Each car's model mesh (its triangles), by car.
+    car_models: BTreeMap<u32, Arc<ModelMesh>>,
     /// Vertices recomputed by incremental updates so far.
     pub vertices_updated: u64,
 }
@@ -114,7 +117,59 @@ impl MeshMirror {
             Skinner::positions_only(&model.mesh, model.weights.clone())?
         };
         self.cars.insert(car, skinner);
+        self.car_models.insert(car, model);
         Ok(())
+    }
+
+    /// [`Self::update`], returning the render-mesh vertices whose position
+    /// (or, with normals, normal) may have changed, as ascending, disjoint,
+    /// non-adjacent ranges: every vertex a changed control point influences,
+    /// and with normals also the other corners of their triangles. Empty if
+    /// nothing changed or the car has no mesh.
+    pub fn update_changed(
+        &mut self,
+        car: u32,
+        points: &[QDisp],
+    ) -> Result<Vec<Range<u32>>, MirrorError> {
+        let (Some(s), Some(model)) = (self.cars.get(&car), self.car_models.get(&car)) else {
+            return Ok(Vec::new());
+        };
+        let n = s.positions().len();
+        let mut moved = vec![false; n];
+        let mut any = false;
+        for (i, (new, old)) in points.iter().zip(s.displacements()).enumerate() {
+            if new != old {
+                for &v in s.weights().influenced_by(i).0 {
+                    if let Some(m) = moved.get_mut(v as usize) {
+                        *m = true;
+                        any = true;
+                    }
+                }
+            }
+        }
+        if !any {
+            self.update(car, points)?;
+            return Ok(Vec::new());
+        }
+        let changed = if self.with_normals {
+            let mut ring = moved.clone();
+            for t in &model.mesh.triangles {
+                if t.iter()
+                    .any(|&v| moved.get(v as usize).copied().unwrap_or(false))
+                {
+                    for &v in t {
+                        if let Some(r) = ring.get_mut(v as usize) {
+                            *r = true;
+                        }
+                    }
+                }
+            }
+            ring
+        } else {
+            moved
+        };
+        self.update(car, points)?;
+        Ok(ranges_of(&changed))
     }
 
     /// Brings `car`'s mesh to `points`, touching only the vertices that the
@@ -137,6 +192,29 @@ impl MeshMirror {
         self.cars.get(&car).map(Skinner::positions)
     }
 
+    /// `car`'s deformed unit vertex normals (empty unless the mirror keeps
+    /// normals, see [`Self::new`]).
+    pub fn normals(&self, car: u32) -> Option<&[Vec3]> {
+        self.cars.get(&car).map(Skinner::normals)
+    }
+
+    /// `car`'s triangles (vertex indices; its model's, never deformed).
+    pub fn triangles(&self, car: u32) -> Option<&[[u32; 3]]> {
+        self.car_models
+            .get(&car)
+            .map(|m| m.mesh.triangles.as_slice())
+    }
+
+    /// `car`'s undamaged render mesh (its model's).
+    pub fn rest_mesh(&self, car: u32) -> Option<&RenderMesh> {
+        self.car_models.get(&car).map(|m| &m.mesh)
+    }
+
+    /// Whether the mirror keeps normals.
+    pub fn keeps_normals(&self) -> bool {
+        self.with_normals
+    }
+
     /// Cars with a mesh.
     pub fn len(&self) -> usize {
         self.cars.len()
@@ -146,6 +224,22 @@ impl MeshMirror {
     pub fn is_empty(&self) -> bool {
         self.cars.is_empty()
     }
+}
+
+/// The runs of `true` in `flags` as index ranges.
+fn ranges_of(flags: &[bool]) -> Vec<Range<u32>> {
+    let mut out: Vec<Range<u32>> = Vec::new();
+    for (i, &f) in flags.iter().enumerate() {
+        if !f {
+            continue;
+        }
+        let i = i as u32;
+        match out.last_mut() {
+            Some(r) if r.end == i => r.end = i + 1,
+            _ => out.push(i..i + 1),
+        }
+    }
+    out
 }
 
 /// The render mesh of `info`'s asset (see the module docs), checked
@@ -221,4 +315,73 @@ pub fn reference_mesh_digest(
     };
     s.rebuild_full(points)?;
     Ok(s.digest())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn info(points: u32) -> ModelInfo {
+        let mesh = default_car();
+        let model = crumple_shared::world::CarModel::new(&mesh, points, 1270.0)
+            .unwrap_or_else(|e| panic!("{e}"));
+        ModelInfo {
+            model: 0,
+            asset: DEFAULT_ASSET.to_owned(),
+            mesh_digest: mesh.digest(),
+            rest: model.control.rest.iter().map(|p| p.to_array()).collect(),
+            skin_alpha: 4.0,
+            skin_k: 8,
+        }
+    }
+
+    #[test]
+    fn runs_become_ranges() {
+        assert_eq!(ranges_of(&[]), Vec::<Range<u32>>::new());
+        assert_eq!(
+            ranges_of(&[true, true, false, true, false, false, true]),
+            vec![0..2, 3..4, 6..7]
+        );
+    }
+
+    #[test]
+    fn changed_ranges_hold_every_vertex_that_moved_and_only_those() {
+        for normals in [false, true] {
+            let info = info(24);
+            let mut m = MeshMirror::new(normals);
+            m.add_car(5, &info).unwrap_or_else(|e| panic!("{e}"));
+            let before_p = m.positions(5).unwrap_or_default().to_vec();
+            let before_n = m.normals(5).unwrap_or_default().to_vec();
+            let mut points = vec![QDisp::ZERO; info.rest.len()];
+            points[3] = QDisp([40, -20, 10]);
+            let ranges = m
+                .update_changed(5, &points)
+                .unwrap_or_else(|e| panic!("{e}"));
+            let inside = |v: usize| ranges.iter().any(|r| r.contains(&(v as u32)));
+            let after_p = m.positions(5).unwrap_or_default();
+            let after_n = m.normals(5).unwrap_or_default();
+            let mut moved = 0;
+            for v in 0..after_p.len() {
+                let changed = after_p[v] != before_p[v] || (normals && after_n[v] != before_n[v]);
+                if changed {
+                    moved += 1;
+                    assert!(inside(v), "vertex {v} changed outside the ranges");
+                }
+            }
+            let covered: u32 = ranges.iter().map(|r| r.end - r.start).sum();
+            assert!(moved > 100, "a dent of 4 cm moves many vertices: {moved}");
+            // The ranges are what the influences say: not the whole mesh.
+            assert!(
+                (covered as usize) < after_p.len() / 2,
+                "{covered} of {}",
+                after_p.len()
+            );
+            assert!(covered as usize >= moved);
+            // Nothing new: nothing changed.
+            assert!(m
+                .update_changed(5, &points)
+                .unwrap_or_else(|e| panic!("{e}"))
+                .is_empty());
+        }
+    }
 }
