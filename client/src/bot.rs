@@ -1,21 +1,20 @@
-//! Connecting, and the headless bot: one QUIC connection driving one
-//! [`ClientSession`], a seeded driving policy, and a [`MeshMirror`].
+//! Connecting, and the headless bot: a [`GameClient`] (the game-loop API)
+//! driven by a seeded policy, with a report of what it saw.
 
 use std::collections::BTreeMap;
 use std::net::SocketAddr;
 use std::time::{Duration, Instant};
 
-use quinn::{Connection, Endpoint, VarInt};
+use quinn::{Connection, Endpoint};
 use serde::Serialize;
-use tokio::sync::{mpsc, watch};
+use tokio::sync::watch;
 use tracing::{debug, warn};
 
 use crumple_shared::rng::SplitMix64;
-use crumple_shared::session::{Channel, ClientEvent, ClientSession};
-use crumple_shared::wire::DisconnectReason;
+use crumple_shared::wire::{DisconnectReason, Role};
 use crumple_shared::world::CarInput;
 
-use crate::mirror::{MeshMirror, MirrorError};
+use crate::game::{GameClient, GameConfig, GameError, GameEvent, InterpParams, LinkState};
 use crate::tls::{client_config, Pin, PinError};
 
 /// Why a client could not connect or lost its connection.
@@ -236,28 +235,10 @@ pub async fn run_bot(
         joined_after_s: started.elapsed().as_secs_f64(),
         ..BotReport::default()
     };
-    let endpoint = match client_endpoint(cfg.server) {
-        Ok(e) => e,
-        Err(e) => {
-            report.error = Some(e.to_string());
-            return report;
-        }
-    };
     let mut backoff = RECONNECT_BACKOFF;
     loop {
-        let conn =
-            match connect_with_backoff(&endpoint, cfg.server, cfg.pin, HANDSHAKE_ATTEMPTS).await {
-                Ok((c, retries)) => {
-                    report.handshake_retries += retries;
-                    c
-                }
-                Err(e) => {
-                    report.error = Some(e.to_string());
-                    break;
-                }
-            };
         report.closed = None;
-        let ended = one_connection(&cfg, &conn, &mut report, &mut ctl).await;
+        let ended = one_connection(&cfg, &mut report, &mut ctl).await;
         let finishing = *ctl.borrow() == BotCtl::Finish;
         let retry = !finishing
             && report.error.is_none()
@@ -291,7 +272,6 @@ pub async fn run_bot(
             break;
         }
     }
-    endpoint.wait_idle().await;
     report
 }
 
@@ -299,29 +279,46 @@ pub async fn run_bot(
 pub const MAX_RECONNECTS: u32 = 5;
 /// Wait before the first reconnect (doubling up to 4 s).
 const RECONNECT_BACKOFF: Duration = Duration::from_millis(200);
+/// Longest wait for a closed connection's transport to end (its figures).
+const END_WAIT: Duration = Duration::from_secs(3);
 
-/// Runs one connection to its end; the report's connection figures add up
-/// over connections, its final state is this connection's. Returns the
-/// server's close reason, if it gave one (`None`: the connection was lost
-/// or the bot finished).
+/// Runs one connection (a [`GameClient`] on this runtime) to its end; the
+/// report's connection figures add up over connections, its final state is
+/// this connection's. Returns the close reason, if there was one (`None`:
+/// the connection was lost or could not be made).
 async fn one_connection(
     cfg: &BotConfig,
-    conn: &Connection,
     report: &mut BotReport,
     ctl: &mut watch::Receiver<BotCtl>,
 ) -> Option<DisconnectReason> {
-    let t_conn = Instant::now();
-    let mut session = ClientSession::new(cfg.token.clone());
-    let mut mirror = MeshMirror::new(cfg.normals).with_assets(cfg.assets.clone());
-    if let Err(e) = drive(cfg, conn, &mut session, &mut mirror, report, ctl).await {
-        report.error = Some(e);
+    let game = GameConfig {
+        server: cfg.server,
+        pin: cfg.pin,
+        token: cfg.token.clone(),
+        role: Role::Driver,
+        normals: cfg.normals,
+        assets: cfg.assets.clone(),
+        interp: InterpParams::default(),
+    };
+    let mut client = GameClient::connect_on(&tokio::runtime::Handle::current(), game);
+    let reason = drive(cfg, &mut client, report, ctl).await;
+    // Close what is still open, and wait (bounded) for the transport's
+    // figures.
+    client.leave();
+    let until = Instant::now() + END_WAIT;
+    while client.state() != LinkState::Ended && Instant::now() < until {
+        let _ = tokio::time::timeout(Duration::from_millis(100), client.changed()).await;
+        client.poll();
     }
-    report.connected_s += t_conn.elapsed().as_secs_f64();
-    let st = conn.stats();
-    report.bytes_down += st.udp_rx.bytes;
-    report.bytes_up += st.udp_tx.bytes;
-    report.datagrams_down += st.frame_rx.datagram;
-    report.datagrams_up += st.frame_tx.datagram;
+    if let Some(st) = client.connection_stats() {
+        report.bytes_down += st.udp_rx.bytes;
+        report.bytes_up += st.udp_tx.bytes;
+        report.datagrams_down += st.frame_rx.datagram;
+        report.datagrams_up += st.frame_tx.datagram;
+    }
+    report.handshake_retries += client.handshake_retries();
+    let replica = client.replica();
+    let session = replica.session();
     let ss = session.stats();
     report.damage_bytes += ss.damage_bytes;
     report.transform_bytes += ss.transform_bytes;
@@ -336,123 +333,69 @@ async fn one_connection(
         if let Some(t) = c.tick {
             report.final_state.insert(id, (t, c.digest.to_string()));
         }
-        if let Some(d) = mirror.digest(id) {
+        if let Some(d) = replica.mirror().digest(id) {
             report.final_mesh.insert(id, d.to_string());
         }
     }
-    report.vertices_updated += mirror.vertices_updated;
-    let reason = session
-        .close_reason()
-        .or_else(|| match conn.close_reason() {
-            Some(quinn::ConnectionError::ApplicationClosed(a)) => {
-                DisconnectReason::from_code(a.error_code.into_inner())
-            }
-            _ => None,
-        });
-    if report.closed.is_none() {
-        conn.close(
-            VarInt::from_u32(DisconnectReason::ClientLeft.code()),
-            b"bye",
-        );
-    }
+    report.vertices_updated += replica.mirror().vertices_updated;
     reason
 }
 
+/// Drives until the session ends or `ctl` says finish; the close reason.
 async fn drive(
     cfg: &BotConfig,
-    conn: &Connection,
-    session: &mut ClientSession,
-    mirror: &mut MeshMirror,
+    client: &mut GameClient,
     report: &mut BotReport,
     ctl: &mut watch::Receiver<BotCtl>,
-) -> Result<(), String> {
-    let (mut send, mut recv) = conn.open_bi().await.map_err(|e| e.to_string())?;
-    flush(session, conn, &mut send).await?;
-    let (tx, mut stream_rx) = mpsc::channel::<bytes::Bytes>(64);
-    tokio::spawn(async move {
-        while let Ok(Some(chunk)) = recv.read_chunk(64 * 1024, true).await {
-            if tx.send(chunk.bytes).await.is_err() {
-                break;
-            }
-        }
-    });
+) -> Option<DisconnectReason> {
     let hz = 60u32;
     let mut inputs = tokio::time::interval(Duration::from_secs_f64(1.0 / f64::from(hz)));
     inputs.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
     let mut policy = Policy::new(cfg.seed);
-    let drive_until = Instant::now() + cfg.drive_for;
+    let mut connected: Option<Instant> = None;
     let mut last_tick = 0u64;
     // Per car: since when, and for which server tick, the bot is behind.
     let mut behind: BTreeMap<u32, (Instant, u64)> = BTreeMap::new();
-    loop {
+    let reason = loop {
         tokio::select! {
-            chunk = stream_rx.recv() => match chunk {
-                Some(bytes) => {
-                    if let Err(e) = session.handle_stream(&bytes) {
-                        return Err(format!("server stream: {e}"));
-                    }
-                }
-                None => {
-                    if session.close_reason().is_none() {
-                        report.closed = conn.close_reason().map(|r| r.to_string());
-                    }
-                    break;
-                }
-            },
-            dgram = conn.read_datagram() => match dgram {
-                Ok(bytes) => {
-                    if let Err(e) = session.handle_datagram(&bytes) {
-                        return Err(format!("server datagram: {e}"));
-                    }
-                }
-                Err(e) => {
-                    report.closed = Some(e.to_string());
-                    break;
-                }
-            },
+            () = client.changed() => client.poll(),
             _ = inputs.tick() => {
-                if session.car().is_some() {
-                    let input = if Instant::now() < drive_until {
+                if let (Some(at), Some(_)) = (connected, client.car()) {
+                    let input = if at.elapsed() < cfg.drive_for {
                         policy.next()
                     } else {
                         CarInput { throttle: 0.0, brake: 1.0, steer: 0.0 }
                     };
-                    session.set_input(input);
+                    client.send_input(input);
                 }
             },
-            _ = ctl.changed() => {
-                if *ctl.borrow() == BotCtl::Finish {
-                    session.leave();
-                    let _ = flush(session, conn, &mut send).await;
-                    let _ = send.finish();
-                    break;
+            changed = ctl.changed() => {
+                if changed.is_err() || *ctl.borrow() == BotCtl::Finish {
+                    break None;
                 }
             },
         }
-        while let Some(ev) = session.poll_event() {
+        if connected.is_none() && client.state() != LinkState::Connecting {
+            connected = Some(Instant::now());
+        }
+        let mut ended = None;
+        while let Some(ev) = client.poll_event() {
             match ev {
-                ClientEvent::Welcome { client, car } => {
-                    report.client = Some(client);
-                    debug!(bot = %cfg.name, client, ?car, "welcomed");
+                GameEvent::Welcome {
+                    client: id, car, ..
+                } => {
+                    report.client = Some(id);
+                    debug!(bot = %cfg.name, client = id, ?car, "welcomed");
                 }
-                ClientEvent::Spawned { car } => {
-                    let info = session
-                        .cars()
-                        .get(&car)
-                        .and_then(|c| session.models().get(&c.model));
-                    if let Some(info) = info {
-                        mirror
-                            .add_car_with(car, info, session.mesh(info.model))
-                            .map_err(|e: MirrorError| e.to_string())?;
-                    }
-                }
-                ClientEvent::Damage {
+                GameEvent::CarSpawned { .. } => {}
+                GameEvent::DamageChanged {
                     car,
                     tick,
                     verified,
                     stale_ticks,
+                    ..
                 } => {
-                    let hz = f64::from(session.tick_hz().max(1));
+                    let hz = f64::from(client.replica().session().tick_hz().max(1));
                     let s = f64::from(stale_ticks) / hz;
                     report.max_staleness_s = report.max_staleness_s.max(s);
                     if tick > last_tick {
@@ -469,19 +412,30 @@ async fn drive(
                     if !verified {
                         warn!(bot = %cfg.name, car, tick, "digest check failed");
                     }
-                    if let Some(c) = session.cars().get(&car) {
-                        mirror.update(car, &c.points).map_err(|e| e.to_string())?;
-                    }
                 }
-                ClientEvent::Behind { car, tick } => {
+                GameEvent::Behind { car, tick } => {
                     behind.entry(car).or_insert((Instant::now(), tick));
                 }
-                ClientEvent::Closed { reason } => {
-                    report.closed = Some(format!("{reason} (code {})", reason.code()));
+                GameEvent::Disconnected { reason, error } => {
+                    match error {
+                        // Lost on the way: a drop, not an error of ours.
+                        Some(e @ (GameError::Connection(_) | GameError::Write(_))) => {
+                            report.closed = Some(e.to_string());
+                        }
+                        Some(e) => report.error = Some(e.to_string()),
+                        None => {
+                            if let Some(r) = reason {
+                                report.closed = Some(format!("{r} (code {})", r.code()));
+                            }
+                        }
+                    }
+                    ended = Some(reason);
                 }
             }
         }
-        let newest = session
+        let newest = client
+            .replica()
+            .session()
             .cars()
             .values()
             .filter_map(|c| c.transform.map(|(t, _)| t))
@@ -495,28 +449,12 @@ async fn drive(
             let s = since.elapsed().as_secs_f64();
             report.max_staleness_s = report.max_staleness_s.max(s);
         }
-        if report.closed.is_some() {
-            break;
+        if let Some(reason) = ended {
+            break reason;
         }
-        flush(session, conn, &mut send).await?;
+    };
+    if let Some(at) = connected {
+        report.connected_s += at.elapsed().as_secs_f64();
     }
-    Ok(())
-}
-
-/// Sends what the session has queued.
-async fn flush(
-    session: &mut ClientSession,
-    conn: &Connection,
-    send: &mut quinn::SendStream,
-) -> Result<(), String> {
-    let max = conn.max_datagram_size().unwrap_or(0);
-    while let Some(t) = session.poll_transmit(max) {
-        match t.channel {
-            Channel::Datagram => {
-                let _ = conn.send_datagram(bytes::Bytes::from(t.bytes));
-            }
-            Channel::Stream => send.write_all(&t.bytes).await.map_err(|e| e.to_string())?,
-        }
-    }
-    Ok(())
+    reason
 }
