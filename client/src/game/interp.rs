@@ -22,6 +22,29 @@
 //!   car whose newest snapshot says it is at rest is held, never
 //!   extrapolated; before the oldest it holds the oldest.
 //!
+//! ```
+//! use std::time::Duration;
+//! use crumple_client::game::{Clock, InterpParams, PoseKind, TransformBuffer};
+//! use crumple_shared::wire::QTransform;
+//! use glam::{Quat, Vec3};
+//!
+//! let p = InterpParams::default();
+//! let (mut clock, mut buf) = (Clock::new(60), TransformBuffer::new());
+//! // A car at 3 m/s (0.05 m a tick); snapshots every 2 ticks, 30 ms late.
+//! let arrives = |tick: u64| Duration::from_millis(tick * 1000 / 60 + 30);
+//! for tick in [2u64, 4, 6, 8] {
+//!     let position = Vec3::new(tick as f32 * 0.05, 0.0, 0.0);
+//!     buf.push(tick, QTransform { position, rotation: Quat::IDENTITY, at_rest: false }, p.history);
+//!     clock.on_snapshot(tick, arrives(tick));
+//! }
+//! // Just after tick 8 arrived, the render tick is about 8 - 4.
+//! let rt = clock.render_tick(arrives(8), &p).unwrap();
+//! assert!((rt - 4.0).abs() < 0.1);
+//! let pose = buf.sample(rt, &p).unwrap();
+//! assert_eq!(pose.kind, PoseKind::Interpolated);
+//! assert!((pose.position.x - rt as f32 * 0.05).abs() < 1e-4);
+//! ```
+//!
 //! What it does not do: no prediction of the own car from local input (the
 //! server is authoritative; the own car is rendered like any other), no
 //! smoothing of corrections, no physics.
