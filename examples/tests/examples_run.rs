@@ -139,14 +139,25 @@ async fn custom_car_client_mesh_equals_the_servers() {
     println!("{sum}");
     assert_eq!(sum["all_equal"], true);
     assert_eq!(sum["settled"], true);
+    assert_eq!(sum["car"], 0);
+    assert!(
+        sum["dented_after_s"].as_f64().is_some(),
+        "never hit the wall"
+    );
     let cars: Vec<&Value> = ran
         .lines
         .iter()
         .filter(|l| l.get("equal").is_some())
         .collect();
     assert_eq!(cars.len(), 2);
+    // The comparison is of a dented van, not only of the rest mesh.
+    assert!(
+        cars[0]["damaged_points"].as_u64().unwrap() > 0,
+        "{}",
+        cars[0]
+    );
     for c in cars {
-        assert_eq!(c["asset"], "box-van");
+        assert_eq!(c["asset"], "light-van");
         assert_eq!(c["equal"], true);
         assert_eq!(c["mesh_digest"], c["server_mesh_digest"]);
         assert!(c["vertices"].as_u64().unwrap() > 0);
@@ -154,7 +165,7 @@ async fn custom_car_client_mesh_equals_the_servers() {
     assert!(ran
         .lines
         .iter()
-        .any(|l| l["event"] == "spawned" && l["asset"] == "box-van"));
+        .any(|l| l["event"] == "spawned" && l["asset"] == "light-van"));
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

@@ -1,14 +1,17 @@
 //! A custom car on a server started in this process: the server runs the
-//! car description (`--car`, default `cars/box-van/box-van.car.toml`) for
-//! every slot with its AI driving for `--seconds`; a spectator joins over
-//! QUIC on 127.0.0.1, receives the car's mesh (it has no copy of the
-//! asset), and once the damage has settled, checks that every car's state
+//! car description (`--car`, default `examples/cars/light-van.car.toml`,
+//! the box van's mesh at 1100 kg) for every slot, its AI driving the other
+//! cars for `--seconds`; a client
+//! joins over QUIC on 127.0.0.1, receives the car's mesh (it has no copy of
+//! the asset), drives its own car straight into the arena's wall (full
+//! throttle until the car is dented, at most `--drive-limit` s, then
+//! brakes), and once the damage has settled checks that every car's state
 //! and the mesh it rebuilt equal the server's (the server's model skinned
 //! from scratch). Prints one JSON line per car and a summary; exits 0 if
 //! every car matches.
 //!
 //! ```text
-//! cargo run -p crumple-examples --bin custom-car -- --car cars/box-van/box-van.car.toml
+//! cargo run -p crumple-examples --bin custom-car -- --car examples/cars/light-van.car.toml
 //! ```
 
 use std::path::PathBuf;
@@ -25,12 +28,13 @@ use crumple_examples::event_json;
 use crumple_server::{cars::load_models, ServerArgs};
 use crumple_shared::session::SessionParams;
 use crumple_shared::wire::ModelInfo;
+use crumple_shared::world::CarInput;
 
 /// A custom car, served and checked.
 #[derive(Debug, Parser)]
 struct Args {
     /// The car description (or any car file the server takes).
-    #[arg(long, default_value = concat!(env!("CARGO_MANIFEST_DIR"), "/../cars/box-van/box-van.car.toml"))]
+    #[arg(long, default_value = concat!(env!("CARGO_MANIFEST_DIR"), "/cars/light-van.car.toml"))]
     car: PathBuf,
     /// Cars in the arena.
     #[arg(long, default_value_t = 2)]
@@ -41,6 +45,9 @@ struct Args {
     /// Seconds the AI drives before it brakes.
     #[arg(long, default_value_t = 3.0)]
     seconds: f64,
+    /// Longest full-throttle run toward the wall, seconds.
+    #[arg(long, default_value_t = 8.0)]
+    drive_limit: f64,
     /// Longest wait for the damage to settle, seconds.
     #[arg(long, default_value_t = 20.0)]
     settle_limit: f64,
@@ -75,13 +82,30 @@ async fn run(args: &Args) -> Result<(), String> {
         json!({"listening": server.local_addr.to_string(), "car": args.car})
     );
     let pin = Pin::from_hex(&server.cert_sha256).map_err(|e| e.to_string())?;
-    let mut cfg = GameConfig::spectator(server.local_addr, pin);
+    let mut cfg = GameConfig::driver(server.local_addr, pin);
     cfg.normals = false;
     let mut client = GameClient::connect_on(&tokio::runtime::Handle::current(), cfg);
     let reference = server.watch_reference();
-    let until = Instant::now() + Duration::from_secs_f64(args.seconds + args.settle_limit);
+    let started = Instant::now();
+    let until = started + Duration::from_secs_f64(args.drive_limit + args.settle_limit);
     let mut settled = false;
+    let mut dented_after = None;
     while Instant::now() < until {
+        // Our car (car 0 starts facing the wall 30 m ahead): full throttle
+        // until it is dented, then brake.
+        let own = client
+            .car()
+            .and_then(|c| client.replica().session().cars().get(&c));
+        let dented = own.is_some_and(|m| m.points.iter().any(|q| q.0 != [0; 3]));
+        if dented && dented_after.is_none() {
+            dented_after = Some(started.elapsed().as_secs_f64());
+        }
+        let charge = !dented && started.elapsed().as_secs_f64() < args.drive_limit;
+        client.send_input(CarInput {
+            throttle: if charge { 1.0 } else { 0.0 },
+            brake: if charge { 0.0 } else { 1.0 },
+            steer: 0.0,
+        });
         while let Some(ev) = client.poll_event() {
             if matches!(ev, GameEvent::DamageChanged { .. }) {
                 continue; // many: the summary counts them
@@ -145,11 +169,17 @@ async fn run(args: &Args) -> Result<(), String> {
             })
         );
     }
+    let own_at = client
+        .car()
+        .and_then(|c| client.replica().session().cars().get(&c))
+        .and_then(|m| m.transform)
+        .map(|(_, t)| [t.position.x, t.position.z]);
     client.leave();
     server.shutdown().await;
     println!(
         "{}",
-        json!({"summary": {"cars": r.cars.len(), "settled": settled, "all_equal": all}})
+        json!({"summary": {"cars": r.cars.len(), "car": client.car(), "dented_after_s": dented_after, "own_car_xz": own_at,
+                           "settled": settled, "all_equal": all}})
     );
     if all {
         Ok(())
