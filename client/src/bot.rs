@@ -113,7 +113,11 @@ pub struct BotConfig {
     pub token: String,
     /// Seed of the driving policy.
     pub seed: u64,
-    /// Drive for this long, then hold still (the session keeps running).
+    /// Drive until this long after the swarm started (`run_bot`'s
+    /// `started`), then brake and hold still (the session keeps running).
+    /// Measured from the swarm's start, not the connection's, so a bot that
+    /// got in late (a handshake retried, a reconnect) brakes with the
+    /// others and the cars have the same time to settle.
     pub drive_for: Duration,
     /// Keep vertex normals in the meshes (slower).
     pub normals: bool,
@@ -238,7 +242,7 @@ pub async fn run_bot(
     let mut backoff = RECONNECT_BACKOFF;
     loop {
         report.closed = None;
-        let ended = one_connection(&cfg, &mut report, &mut ctl).await;
+        let ended = one_connection(&cfg, started, &mut report, &mut ctl).await;
         let finishing = *ctl.borrow() == BotCtl::Finish;
         let retry = !finishing
             && report.error.is_none()
@@ -288,6 +292,7 @@ const END_WAIT: Duration = Duration::from_secs(3);
 /// the connection was lost or could not be made).
 async fn one_connection(
     cfg: &BotConfig,
+    started: Instant,
     report: &mut BotReport,
     ctl: &mut watch::Receiver<BotCtl>,
 ) -> Option<DisconnectReason> {
@@ -301,7 +306,7 @@ async fn one_connection(
         interp: InterpParams::default(),
     };
     let mut client = GameClient::connect_on(&tokio::runtime::Handle::current(), game);
-    let reason = drive(cfg, &mut client, report, ctl).await;
+    let reason = drive(cfg, started, &mut client, report, ctl).await;
     // Close what is still open, and wait (bounded) for the transport's
     // figures.
     client.leave();
@@ -344,6 +349,7 @@ async fn one_connection(
 /// Drives until the session ends or `ctl` says finish; the close reason.
 async fn drive(
     cfg: &BotConfig,
+    started: Instant,
     client: &mut GameClient,
     report: &mut BotReport,
     ctl: &mut watch::Receiver<BotCtl>,
@@ -360,8 +366,8 @@ async fn drive(
         tokio::select! {
             () = client.changed() => client.poll(),
             _ = inputs.tick() => {
-                if let (Some(at), Some(_)) = (connected, client.car()) {
-                    let input = if at.elapsed() < cfg.drive_for {
+                if connected.is_some() && client.car().is_some() {
+                    let input = if started.elapsed() < cfg.drive_for {
                         policy.next()
                     } else {
                         CarInput { throttle: 0.0, brake: 1.0, steer: 0.0 }

@@ -32,7 +32,8 @@ pub struct SwarmConfig {
     pub impair: Option<ImpairConfig>,
     /// Seed of the bots' policies.
     pub seed: u64,
-    /// The bots stop driving this long before the end, s.
+    /// Every bot stops driving this long before the end of the run, s
+    /// (however late it connected).
     pub settle_s: f64,
     /// Keep vertex normals in the meshes.
     pub normals: bool,
@@ -85,7 +86,7 @@ pub async fn run_swarm(cfg: SwarmConfig) -> Result<SwarmReport, ImpairError> {
     let started = Instant::now();
     let (ctl_tx, ctl) = watch::channel(BotCtl::Run);
     let drive_for = Duration::from_secs_f64((cfg.seconds - cfg.settle_s).max(0.0));
-    let bot = |i: u32, name: String, drive_for: Duration| BotConfig {
+    let bot = |i: u32, name: String| BotConfig {
         name,
         server: target,
         pin: cfg.pin,
@@ -97,13 +98,12 @@ pub async fn run_swarm(cfg: SwarmConfig) -> Result<SwarmReport, ImpairError> {
     };
     let mut tasks = Vec::new();
     for i in 0..cfg.bots {
-        let c = bot(i, format!("bot-{i}"), drive_for);
+        let c = bot(i, format!("bot-{i}"));
         tasks.push(tokio::spawn(run_bot(c, started, ctl.clone())));
     }
     if let Some(t) = cfg.late_join_after.filter(|t| *t < cfg.seconds) {
         tokio::time::sleep(Duration::from_secs_f64(t)).await;
-        let late_drive = drive_for.saturating_sub(Duration::from_secs_f64(t));
-        let c = bot(cfg.bots, "late-joiner".to_owned(), late_drive);
+        let c = bot(cfg.bots, "late-joiner".to_owned());
         tasks.push(tokio::spawn(run_bot(c, started, ctl.clone())));
     }
     let left = cfg.seconds - started.elapsed().as_secs_f64();
