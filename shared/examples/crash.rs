@@ -9,12 +9,21 @@
 //!
 //! `cargo run --release -p crumple-shared --example crash -- --speed-kmh 50 --json`
 //! `cargo run --release -p crumple-shared --example crash -- --car cars/box-van/box-van.car.toml`
+//!
+//! `--gltf FILE` writes the crashed car as glTF binary with a heat map of
+//! each vertex's displacement (`crumple_shared::export`), `--gltf-rest FILE`
+//! the car before the crash; `--gltf-points` adds the control points,
+//! `--heat-max-m M` fixes the top of the colour scale (default: the car's
+//! largest displacement):
+//! `cargo run --release -p crumple-shared --example crash -- --gltf crashed.glb --gltf-rest rest.glb`
 
 use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Parser, ValueEnum};
 use crumple_shared::asset::{load_car, Axis, CarAsset, Overrides};
+use crumple_shared::export::{write_glb, ControlPoints, DeformedMesh, GlbOptions, HeatRange};
+use crumple_shared::quant::QDisp;
 use crumple_shared::scenario::{run_crash, Barrier, CrashConfig};
 use crumple_shared::skin::{SkinParams, SkinWeights, Skinner};
 use crumple_shared::solver::{SimParams, SolverKind};
@@ -73,6 +82,19 @@ struct Args {
     /// Print one JSON object instead of text.
     #[arg(long)]
     json: bool,
+    /// Write the crashed car as glTF binary (.glb) with a displacement heat map.
+    #[arg(long, value_name = "FILE")]
+    gltf: Option<PathBuf>,
+    /// Write the car before the crash (all blue) as glTF binary.
+    #[arg(long, value_name = "FILE")]
+    gltf_rest: Option<PathBuf>,
+    /// Add the control points to the glTF files (a second node, POINTS).
+    #[arg(long)]
+    gltf_points: bool,
+    /// Top of the heat map's colour scale (red), m; default: the car's
+    /// largest displacement.
+    #[arg(long, value_name = "M")]
+    heat_max_m: Option<f32>,
 }
 
 fn main() -> ExitCode {
@@ -133,6 +155,46 @@ fn run(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
     let mut skinner = Skinner::new(mesh, weights)?;
     skinner.rebuild_full(&report.damage)?;
     let mesh_digest = skinner.digest();
+    let glb_opts = GlbOptions {
+        name: car.name.clone(),
+        heat: args.heat_max_m.map_or(HeatRange::Largest, HeatRange::Fixed),
+    };
+    let points = |damage: &[QDisp]| -> Result<Option<ControlPoints>, Box<dyn std::error::Error>> {
+        Ok(if args.gltf_points {
+            Some(ControlPoints::from_damage(&report.rest_points, damage)?)
+        } else {
+            None
+        })
+    };
+    if let Some(path) = &args.gltf {
+        let glb = write_glb(
+            &DeformedMesh::skinned(mesh, &skinner)?,
+            points(&report.damage)?.as_ref(),
+            &glb_opts,
+        )?;
+        std::fs::write(path, &glb.bytes).map_err(|e| format!("{}: {e}", path.display()))?;
+        eprintln!(
+            "crash: wrote {} ({} bytes, largest displacement {:.3} m, red at {:.3} m)",
+            path.display(),
+            glb.bytes.len(),
+            glb.largest_displacement_m,
+            glb.heat_top_m
+        );
+    }
+    if let Some(path) = &args.gltf_rest {
+        let zeros = vec![QDisp::ZERO; report.rest_points.len()];
+        let glb = write_glb(
+            &DeformedMesh::at_rest(mesh),
+            points(&zeros)?.as_ref(),
+            &glb_opts,
+        )?;
+        std::fs::write(path, &glb.bytes).map_err(|e| format!("{}: {e}", path.display()))?;
+        eprintln!(
+            "crash: wrote {} ({} bytes, at rest)",
+            path.display(),
+            glb.bytes.len()
+        );
+    }
     if args.json {
         let mut v = serde_json::to_value(&report)?;
         v["mesh_digest"] = mesh_digest.to_string().into();

@@ -23,6 +23,7 @@ pub mod auth;
 pub mod codec;
 pub mod control;
 pub mod digest;
+pub mod export;
 pub mod fit;
 pub mod harness;
 pub mod mesh;
