@@ -25,6 +25,9 @@ pub enum LabError {
     /// Skin weights or a skinned mesh could not be built.
     #[error(transparent)]
     Skin(#[from] crumple_shared::skin::SkinError),
+    /// A glTF export was refused.
+    #[error(transparent)]
+    Export(#[from] crumple_shared::export::ExportError),
     /// A car file is missing or unusable (e.g. the car cache was not fetched).
     #[error("{path}: {reason}")]
     Frame {

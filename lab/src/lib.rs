@@ -18,6 +18,8 @@
 //! - [`scenes`]: the paper's other scenes (two cars head-on, a slide along
 //!   a wall, a rollover) on every car;
 //! - [`lod`]: per car and error budget, the cheapest N and substeps;
+//! - [`export`]: every car as glTF binary before and after a crash, with
+//!   the displacement heat map;
 //! - [`report`]: docs/RESULTS.md from the summaries.
 //!
 //! - [`bandwidth`]: the replication protocol's downstream bits per client
@@ -36,6 +38,7 @@ pub mod chart;
 pub mod crush;
 pub mod crush_search;
 pub mod error;
+pub mod export;
 pub use crumple_shared::fit;
 pub mod fleet;
 pub mod lod;

@@ -7,8 +7,8 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 use crumple_lab::{
-    bandwidth, crush, crush_search, lod, report, scaling, scenes, stability, tradeoff, LabError,
-    RunOptions,
+    bandwidth, crush, crush_search, export, lod, report, scaling, scenes, stability, tradeoff,
+    LabError, RunOptions,
 };
 use crumple_shared::asset::{Axis, Overrides};
 
@@ -76,6 +76,19 @@ enum Experiment {
         #[arg(long, value_delimiter = ',', default_values_t = lod::DEFAULT_BUDGETS_MM)]
         budget_mm: Vec<f64>,
     },
+    /// Every car (or --car) as glTF binary before and after a wall crash,
+    /// with a displacement heat map: OUT/<car>-rest.glb, OUT/<car>-crashed.glb.
+    Export {
+        #[command(flatten)]
+        common: Common,
+        /// Impact speed, km/h.
+        #[arg(long, default_value_t = 50.0)]
+        speed_kmh: f32,
+        /// Top of the colour scale (red) for every car, m; default: each
+        /// car's largest displacement.
+        #[arg(long, value_name = "M")]
+        heat_max_m: Option<f32>,
+    },
     /// Every experiment into OUT/<experiment>/ (default car) and
     /// OUT/real-car/ plus OUT/scaling/ (the real car: --mesh, else the cached
     /// Trigger Rally Cordo WRC), then OUT/RESULTS.md.
@@ -121,6 +134,20 @@ fn run(cli: Cli) -> Result<serde_json::Value, LabError> {
         Experiment::Lod { common, budget_mm } => {
             let o = options(common);
             let s = lod::run(&o, budget_mm)?;
+            crumple_lab::output::write_summary(&o.out, &s)?;
+            Ok(s)
+        }
+        Experiment::Export {
+            common,
+            speed_kmh,
+            heat_max_m,
+        } => {
+            let o = options(common);
+            let e = export::ExportOptions {
+                speed_kmh: *speed_kmh,
+                heat_max_m: *heat_max_m,
+            };
+            let s = export::run(&o, &e)?;
             crumple_lab::output::write_summary(&o.out, &s)?;
             Ok(s)
         }

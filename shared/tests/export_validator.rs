@@ -45,7 +45,9 @@ fn validator() -> Option<PathBuf> {
     let dir = validator_dir();
     let node = Command::new("node").arg("--version").output();
     let have_node = node.as_ref().is_ok_and(|o| o.status.success());
-    let have_pkg = dir.join("node_modules/gltf-validator/package.json").is_file();
+    let have_pkg = dir
+        .join("node_modules/gltf-validator/package.json")
+        .is_file();
     if have_node && have_pkg {
         return Some(dir.join("validate.mjs"));
     }
@@ -62,7 +64,11 @@ fn validator() -> Option<PathBuf> {
 }
 
 fn validate(script: &Path, files: &[PathBuf]) -> Vec<Verdict> {
-    let out = Command::new("node").arg(script).args(files).output().unwrap();
+    let out = Command::new("node")
+        .arg(script)
+        .args(files)
+        .output()
+        .unwrap();
     let stdout = String::from_utf8_lossy(&out.stdout);
     eprintln!("{stdout}{}", String::from_utf8_lossy(&out.stderr));
     stdout
