@@ -157,7 +157,7 @@ const MAX_SKIP: Duration = Duration::from_millis(100);
 pub struct TickMetrics {
     /// Ticks run.
     pub ticks: u64,
-    /// Nanoseconds spent per phase (see [`Phase`]).
+    /// Nanoseconds spent per phase (named by [`PHASE_NAMES`]).
     pub phase_ns: [u64; PHASES],
     /// Slowest whole tick, ns.
     pub max_tick_ns: u64,
@@ -165,7 +165,7 @@ pub struct TickMetrics {
 
 /// Number of tick phases.
 pub const PHASES: usize = 7;
-/// Tick phase names, in order (see [`ServerState::tick`]).
+/// Tick phase names, in order (see `ServerState::tick`).
 pub const PHASE_NAMES: [&str; PHASES] = [
     "network",
     "sessions",

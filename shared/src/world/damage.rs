@@ -46,11 +46,11 @@ impl DamageState {
 
     /// Takes the float displacements (m) at `tick`; returns how many points
     /// changed. A point's quantised value moves only once the float value is
-    /// [`HYSTERESIS_Q`] quanta away from it on some axis (then it is
+    /// `HYSTERESIS_Q` (0.75) quanta away from it on some axis (then it is
     /// re-quantised): sub-quantum jitter of a car pressed against a wall
     /// costs no bandwidth. Settle-then-freeze: a point that stays within
-    /// [`SETTLE_BAND_Q`] quanta of where it came to rest for
-    /// [`SETTLE_TICKS`] ticks freezes and stops changing until it moves out
+    /// `SETTLE_BAND_Q` (1) quanta of where it came to rest for
+    /// `SETTLE_TICKS` (30) ticks freezes and stops changing until it moves out
     /// of that band, so a car at rest stops changing its state even when it
     /// jitters across a rounding boundary.
     pub fn update(&mut self, displacements: &[Vec3], tick: u64) -> u32 {

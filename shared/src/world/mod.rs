@@ -5,7 +5,7 @@
 //! contact); the deformation lives in each car's local frame and never changes
 //! its mass or inertia, while its collision hull follows the deformed control
 //! points. Contacts with walls, posts, boxes and other cars are resolved by
-//! the control points themselves ([`contact`]), which both dents the car where
+//! the control points themselves (module `contact`), which both dents the car where
 //! it hit and decelerates it.
 //!
 //! Only what the scene needs is simulated: a car whose points have settled and
