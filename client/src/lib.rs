@@ -6,8 +6,9 @@
 //! (non-blocking connect, input, events, meshes with changed vertex ranges,
 //! snapshot interpolation of transforms). The `crumple-client` binary runs
 //! headless bots (many on one runtime, optionally behind a seeded lossy
-//! relay; each bot is a user of [`game`]), mints tokens and pings a server
-//! (the container's health check).
+//! relay; each bot is a user of [`game`]), mints tokens, pings a server
+//! (the container's health check) and writes every car as glTF binary with
+//! a damage heat map, joined as a spectator ([`snapshot`]).
 //!
 //! What it does not do: no simulation (the server is authoritative), no
 //! rendering, no prediction (the own car is shown as the server sends it;
@@ -19,6 +20,7 @@ pub mod expect;
 pub mod game;
 pub mod impair;
 pub mod mirror;
+pub mod snapshot;
 pub mod swarm;
 pub mod tls;
 

@@ -1,4 +1,5 @@
-//! `crumple-client`: headless bots, token minting, and a ping (health check).
+//! `crumple-client`: headless bots, token minting, a ping (health check),
+//! and glTF snapshots of every car's damage (joined as a spectator).
 
 use std::net::SocketAddr;
 use std::path::PathBuf;
@@ -9,13 +10,15 @@ use clap::{Args, Parser, Subcommand};
 use tracing_subscriber::EnvFilter;
 
 use crumple_client::impair::ImpairConfig;
+use crumple_client::snapshot::{snapshot, SnapshotConfig};
 use crumple_client::{run_swarm, Expected, Pin, SwarmConfig};
+use crumple_shared::export::HeatRange;
 
 #[derive(Debug, Parser)]
 #[command(
     name = "crumple-client",
     version,
-    about = "crumple thin client: bots, tokens, ping"
+    about = "crumple thin client: bots, tokens, ping, snapshots"
 )]
 struct Cli {
     /// Log filter for stderr.
@@ -41,6 +44,10 @@ enum Cmd {
         #[arg(long, default_value = "bot")]
         subject: String,
     },
+    /// Join as a spectator and write every car's deformed mesh as glTF
+    /// binary with a displacement heat map (OUT/car-<id>-<asset>.glb); the
+    /// JSON report goes to stdout.
+    Snapshot(SnapshotArgs),
     /// Complete a handshake with a server and exit 0 (the container health check).
     Ping {
         #[command(flatten)]
@@ -143,6 +150,36 @@ struct BotArgs {
     report: Option<PathBuf>,
 }
 
+#[derive(Debug, Args)]
+struct SnapshotArgs {
+    #[command(flatten)]
+    target: Target,
+    /// Folder for the .glb files (created if missing).
+    #[arg(long)]
+    out: PathBuf,
+    /// Token to present.
+    #[arg(
+        long,
+        env = "CRUMPLE_TOKEN",
+        default_value = "",
+        hide_env_values = true
+    )]
+    token: String,
+    /// Folder of local car assets (as for `bot`).
+    #[arg(long, env = "CRUMPLE_ASSETS")]
+    assets: Option<PathBuf>,
+    /// Longest wait for the welcome and every car's state, s.
+    #[arg(long, default_value_t = 10.0, value_parser = positive_seconds)]
+    timeout_s: f64,
+    /// Top of the colour scale (red) for every car, m; default: each car's
+    /// largest displacement.
+    #[arg(long, value_name = "M")]
+    heat_max_m: Option<f32>,
+    /// Also write each car's control points (a second node, POINTS).
+    #[arg(long)]
+    control_points: bool,
+}
+
 /// How long `--expect` waits for the server's stop line after the run, s.
 const EXPECT_WAIT_S: u64 = 60;
 
@@ -198,6 +235,22 @@ async fn run(cmd: Cmd) -> Result<ExitCode, String> {
                 crumple_shared::auth::mint(secret.as_bytes(), &subject, now.saturating_add(ttl_s))
                     .map_err(|e| e.to_string())?;
             println!("{t}");
+            Ok(ExitCode::SUCCESS)
+        }
+        Cmd::Snapshot(a) => {
+            let cfg = SnapshotConfig {
+                server: a.target.addr().await?,
+                pin: a.target.pin()?,
+                token: a.token,
+                out: a.out,
+                assets: a.assets,
+                timeout: Duration::from_secs_f64(a.timeout_s),
+                heat: a.heat_max_m.map_or(HeatRange::Largest, HeatRange::Fixed),
+                control_points: a.control_points,
+            };
+            let report = snapshot(&cfg).await.map_err(|e| e.to_string())?;
+            let json = serde_json::to_string(&report).map_err(|e| e.to_string())?;
+            println!("{json}");
             Ok(ExitCode::SUCCESS)
         }
         Cmd::Ping { target } => {
