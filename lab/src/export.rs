@@ -86,6 +86,7 @@ pub fn run(opts: &RunOptions, export: &ExportOptions) -> Result<Value, LabError>
     csv.write(&opts.out, "export.csv")?;
     Ok(json!({
         "experiment": "export",
+        "mesh": cars.first().map(|c| c.car.name.clone()),
         "speed_kmh": export.speed_kmh,
         "heat_scale": "blue (0) - green (1/3) - yellow (2/3) - red (1): crumple_shared::export::heat_color",
         "heat_max_m": export.heat_max_m,

@@ -241,3 +241,30 @@ fn bandwidth_quick_on_a_real_car() {
     assert!(dir.path().join("bandwidth.svg").exists());
     assert!(dir.path().join("bandwidth.csv").exists());
 }
+
+#[test]
+fn export_writes_the_car_before_and_after_the_crash_as_glb() {
+    let dir = tempfile::tempdir().unwrap();
+    let v = run_with("export", dir.path(), &["--speed-kmh", "40"]);
+    let cars = v["cars"].as_array().unwrap();
+    assert_eq!(cars.len(), 1, "--mesh: that car alone");
+    let car = &cars[0];
+    assert_eq!(car["car"], "cordo_wrc");
+    assert_eq!(num(car, "vertices"), 558.0);
+    assert_eq!(num(car, "control_points"), 60.0);
+    let crush = num(car, "residual_crush_m");
+    let largest = num(car, "largest_displacement_m");
+    assert!(crush > 0.15 && crush < 0.6, "crush at 40 km/h: {crush} m");
+    assert!(
+        largest >= crush * 0.9,
+        "largest {largest} m, crush {crush} m"
+    );
+    assert_eq!(num(car, "heat_top_m"), largest);
+    exists(
+        dir.path(),
+        &["cordo_wrc-rest.glb", "cordo_wrc-crashed.glb", "export.csv"],
+    );
+    let crashed = std::fs::read(dir.path().join("cordo_wrc-crashed.glb")).unwrap();
+    assert_eq!(&crashed[..4], b"glTF");
+    assert_eq!(crashed.len() as f64, num(car, "crashed_bytes"));
+}
