@@ -3,10 +3,15 @@
 //! GLB per car holding exactly the server's damage state (state digests
 //! equal to the server's and to its stop line); read back with the `gltf`
 //! crate, each file has the default car's vertices, and its heat map is red
-//! at the vertex that moved most from rest and blue where nothing moved.
+//! at the vertex that moved most from rest and blue where nothing moved;
+//! the Khronos validator finds no error or warning in them (when it is
+//! installed: `npm ci --prefix scripts/gltf-validator`; required when
+//! `CRUMPLE_REQUIRE_GLTF_VALIDATOR=1`, as `.ci/run` sets).
 
 #![allow(clippy::unwrap_used)]
 
+use std::path::{Path, PathBuf};
+use std::process::Command;
 use std::time::{Duration, Instant};
 
 use crumple_client::snapshot::{snapshot, SnapshotConfig};
@@ -28,6 +33,49 @@ fn read_glb(bytes: &[u8]) -> (Vec<[f32; 3]>, Vec<[f32; 3]>) {
     (
         r.read_positions().unwrap().collect(),
         r.read_colors(0).unwrap().into_rgb_f32().collect(),
+    )
+}
+
+/// The Khronos validator's (errors, warnings) per file, or `None` when it
+/// is not installed and not required.
+fn khronos(files: &[PathBuf]) -> Option<Vec<(u64, u64)>> {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scripts/gltf-validator");
+    let installed = dir
+        .join("node_modules/gltf-validator/package.json")
+        .is_file();
+    let out = installed
+        .then(|| {
+            Command::new("node")
+                .arg(dir.join("validate.mjs"))
+                .args(files)
+                .output()
+                .ok()
+        })
+        .flatten();
+    let Some(out) = out else {
+        let required = std::env::var_os("CRUMPLE_REQUIRE_GLTF_VALIDATOR").is_some_and(|v| v == "1");
+        assert!(
+            !required,
+            "glTF validator missing: npm ci --prefix scripts/gltf-validator"
+        );
+        println!(
+            "SKIPPED the Khronos validator: not installed (npm ci --prefix scripts/gltf-validator)"
+        );
+        return None;
+    };
+    let stdout = String::from_utf8_lossy(&out.stdout).into_owned();
+    println!("{stdout}");
+    Some(
+        stdout
+            .lines()
+            .map(|l| {
+                let v: serde_json::Value = serde_json::from_str(l).unwrap();
+                (
+                    v["errors"].as_u64().unwrap(),
+                    v["warnings"].as_u64().unwrap(),
+                )
+            })
+            .collect(),
     )
 }
 
@@ -123,6 +171,14 @@ async fn snapshot_writes_every_car_as_the_server_holds_it() {
             }
         }
         assert!(dented > 0, "no car was dented: {report:?}");
+        let files: Vec<PathBuf> = report.cars.iter().map(|c| c.file.clone()).collect();
+        if let Some(verdicts) = khronos(&files) {
+            assert_eq!(
+                verdicts,
+                vec![(0, 0); files.len()],
+                "errors, warnings per file"
+            );
+        }
 
         // The server's stop line agrees (when nothing moved since).
         let stop = server.shutdown().await.stopped;
