@@ -10,6 +10,20 @@
 //! so a snapshot shows exactly what players see at that tick; the report
 //! gives each car's state digest and tick to compare with the server's.
 //!
+//! ```no_run
+//! use crumple_client::snapshot::{snapshot, SnapshotConfig};
+//! use crumple_client::Pin;
+//!
+//! # async fn run() -> Result<(), Box<dyn std::error::Error>> {
+//! let pin = Pin::from_hex("0123456789abcdef0123456789abcdef0123456789abcdef0123456789abcdef")?;
+//! let report = snapshot(&SnapshotConfig::new("127.0.0.1:4433".parse()?, pin, "/tmp/snap")).await?;
+//! for car in &report.cars {
+//!     println!("{}: {} m at most, {}", car.car, car.largest_displacement_m, car.file.display());
+//! }
+//! # Ok(())
+//! # }
+//! ```
+//!
 //! What it does not do: no driving, no waiting for cars to come to rest (a
 //! car in the middle of a crash is written as it is), no transforms (each
 //! car is written in its own frame, at the origin).
