@@ -214,7 +214,11 @@ async fn churn_leaves_bookkeeping_flat() {
         r.closes
     );
     assert_eq!(r.recent_closes.len(), crumple_server::server::RECENT_CLOSES);
-    assert_eq!(after.admission.refused[full], 5000, "{after:?}");
+    // Each attempt is refused once, unless its Initial is sent again before
+    // the refusal arrives (a loaded machine): then the repeat is refused
+    // too, as a new connection. None gets in (asserted above).
+    let refused = after.admission.refused[full];
+    assert!((5000..=5050).contains(&refused), "{after:?}");
     // Every per-connection structure is as large as before the flood.
     let shape = |b: &crumple_server::Bookkeeping| {
         (
