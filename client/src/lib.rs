@@ -4,10 +4,12 @@
 //! high-detail mesh incrementally with `crumple-shared`'s skinning. The
 //! `crumple-client` binary runs headless bots (many on one runtime, optionally
 //! behind a seeded lossy relay), mints tokens and pings a server (the
-//! container's health check).
+//! container's health check), and serves a live viewer to the browser
+//! ([`view`]).
 //!
 //! What it does not do: no simulation (the server is authoritative), no
-//! rendering, no prediction or interpolation.
+//! rendering of its own (the viewer's page draws with the browser's WebGL2),
+//! no prediction or interpolation.
 
 pub mod bot;
 pub mod expect;
@@ -15,6 +17,7 @@ pub mod impair;
 pub mod mirror;
 pub mod swarm;
 pub mod tls;
+pub mod view;
 
 pub use bot::{client_endpoint, connect, connect_with_backoff, BotReport, ClientError};
 pub use expect::{ExpectError, Expected};

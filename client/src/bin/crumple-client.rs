@@ -41,6 +41,9 @@ enum Cmd {
         #[arg(long, default_value = "bot")]
         subject: String,
     },
+    /// Join a server and serve a live viewer of every car's damage to the
+    /// browser (WebGL2 page with a heat map, an orbit camera, a car picker).
+    View(ViewArgs),
     /// Complete a handshake with a server and exit 0 (the container health check).
     Ping {
         #[command(flatten)]
@@ -143,6 +146,32 @@ struct BotArgs {
     report: Option<PathBuf>,
 }
 
+#[derive(Debug, Args)]
+struct ViewArgs {
+    #[command(flatten)]
+    target: Target,
+    /// Where to serve the page (HTTP, no TLS: keep it on loopback or a trusted LAN).
+    #[arg(long, env = "CRUMPLE_VIEW_HTTP", default_value = "127.0.0.1:8080")]
+    http: SocketAddr,
+    /// Token presented to the server.
+    #[arg(
+        long,
+        env = "CRUMPLE_TOKEN",
+        default_value = "",
+        hide_env_values = true
+    )]
+    token: String,
+    /// Folder of local car assets (as for `bot --assets`).
+    #[arg(long, env = "CRUMPLE_ASSETS")]
+    assets: Option<PathBuf>,
+    /// Car poses sent to pages per second.
+    #[arg(long, default_value_t = crumple_client::view::feed::DEFAULT_POSE_HZ, value_parser = positive_seconds)]
+    pose_hz: f64,
+    /// Mesh updates sent to pages per second (changes in between coalesce).
+    #[arg(long, default_value_t = crumple_client::view::feed::DEFAULT_MESH_HZ, value_parser = positive_seconds)]
+    mesh_hz: f64,
+}
+
 /// How long `--expect` waits for the server's stop line after the run, s.
 const EXPECT_WAIT_S: u64 = 60;
 
@@ -199,6 +228,30 @@ async fn run(cmd: Cmd) -> Result<ExitCode, String> {
                     .map_err(|e| e.to_string())?;
             println!("{t}");
             Ok(ExitCode::SUCCESS)
+        }
+        Cmd::View(a) => {
+            let feed = crumple_client::view::FeedConfig {
+                server: a.target.addr().await?,
+                pin: a.target.pin()?,
+                token: a.token,
+                assets: a.assets,
+                pose_hz: a.pose_hz,
+                mesh_hz: a.mesh_hz,
+            };
+            let viewer = crumple_client::view::start(a.http, feed)
+                .await
+                .map_err(|e| e.to_string())?;
+            println!("{}", serde_json::json!({ "viewer": viewer.url() }));
+            let stop = viewer.stopper();
+            tokio::spawn(async move {
+                if tokio::signal::ctrl_c().await.is_ok() {
+                    let _ = stop.send(true);
+                }
+            });
+            match viewer.wait().await.map_err(|e| e.to_string())? {
+                crumple_client::view::FeedEnd::Stopped => Ok(ExitCode::SUCCESS),
+                end => Err(format!("viewer: {end:?}")),
+            }
         }
         Cmd::Ping { target } => {
             let pin = target.pin()?;
