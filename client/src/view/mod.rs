@@ -1,5 +1,5 @@
 //! The live viewer in the browser (`crumple-client view`): it joins the
-//! server, mirrors every car's high-detail mesh, and serves a WebGL2 page
+//! server as a spectator (no car), mirrors every car's high-detail mesh, and serves a WebGL2 page
 //! that draws each car with a heat map of its displacement from rest,
 //! updated as dents change, with an orbit camera and a car picker.
 //!
@@ -7,7 +7,8 @@
 //!   state on connect, then changed vertex ranges and poses);
 //! - [`hub`]: the scene shared by the feed and every page;
 //! - [`http`]: the HTTP server, the page and its WebSocket push stream;
-//! - [`feed`]: the QUIC connection that feeds the scene;
+//! - [`feed`]: the spectator ([`crate::game::GameClient`]) that feeds the
+//!   scene;
 //! - [`heat`]: the colour scale (blue → green → yellow → red over
 //!   `0..max` m), the same function as the page's shader.
 //!
@@ -39,7 +40,6 @@ pub use feed::{FeedConfig, FeedEnd};
 pub use hub::SceneHub;
 pub use scene::Scene;
 
-use crate::bot::ClientError;
 use crate::mirror::MirrorError;
 
 /// Why the viewer stopped or could not start.
@@ -53,18 +53,6 @@ pub enum ViewError {
         /// Why.
         source: std::io::Error,
     },
-    /// Connecting to the server failed.
-    #[error(transparent)]
-    Client(#[from] ClientError),
-    /// The QUIC connection failed.
-    #[error("connection: {0}")]
-    Quic(quinn::ConnectionError),
-    /// Writing the QUIC stream failed.
-    #[error("stream write: {0}")]
-    Write(#[from] quinn::WriteError),
-    /// The server sent something the session refused.
-    #[error("server: {0}")]
-    Session(#[from] crumple_shared::session::SessionError),
     /// A car's mesh could not be built.
     #[error(transparent)]
     Mirror(#[from] MirrorError),
