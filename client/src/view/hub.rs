@@ -177,7 +177,9 @@ mod tests {
     #[test]
     fn a_subscriber_gets_the_state_then_every_later_change_once() {
         let hub = SceneHub::new(Scene::new(60));
-        let rest: Vec<Vec3> = (0..50).map(|i| Vec3::new(i as f32, 0.0, 0.0)).collect();
+        let rest: Vec<Vec3> = (0..50)
+            .map(|i| Vec3::new(i as f32 * 0.1, 0.0, 0.0))
+            .collect();
         hub.add_model(0, rest.clone(), &[[0, 1, 2]]).unwrap();
         hub.add_car(1, 0).unwrap();
         let mut p = rest.clone();
@@ -197,7 +199,7 @@ mod tests {
         hub.update_car(1, &p).unwrap();
         let m = sub.rx.try_recv().unwrap();
         assert_eq!(m[0], kind::RANGES);
-        assert_eq!(m.len(), 12 + 8 + 12 + 4, "one vertex");
+        assert_eq!(m.len(), 12 + 8 + 8, "one vertex");
         assert!(
             sub.rx.try_recv().is_err(),
             "an unchanged update sends nothing"

@@ -14,15 +14,16 @@
 //!
 //! | kind | name | header a, b | body |
 //! |---:|---|---|---|
-//! | 0 | `INFO` | version, 0 | `u32 tick_hz, u32 own_car (u32::MAX: none), f32 disp_unit_m, f32 auto_max_step_m` (see [`super::heat::auto_max`]) |
+//! | 0 | `INFO` | version, 0 | `u32 tick_hz, u32 own_car (u32::MAX: none), f32 disp_unit_m, f32 auto_max_step_m, f32 pos_unit_m` (see [`super::heat::auto_max`]) |
 //! | 1 | `MODEL` | index width 2 or 4, 0 | `u32 model, u32 vertices, u32 indices`, the indices (u16 padded to 4 bytes, or u32) |
-//! | 2 | `CAR` | 0, 0 | `u32 car, u32 model, u32 vertices`, `vertices × f32 x, y, z`, `vertices × u16 disp` (padded to 4 bytes) |
-//! | 3 | `RANGES` | 0, 0 | `u32 car, u32 ranges`, then per range `u32 start, u32 len, len × f32 x, y, z, len × u16 disp` (padded) |
+//! | 2 | `CAR` | 0, 0 | `u32 car, u32 model, u32 vertices`, `vertices × i16 x, y, z`, `vertices × u16 disp` |
+//! | 3 | `RANGES` | 0, 0 | `u32 car, u32 ranges`, then per range `u32 start, u32 len, len × i16 x, y, z, len × u16 disp` |
 //! | 4 | `POSES` | 0, count | per car `u32 car, f32 px, py, pz, f32 qx, qy, qz, qw, u32 flags (1: at rest)` |
 //! | 5 | `READY` | 0, 0 | none: the full state is complete |
 //!
-//! Positions are in the car's frame (metres); a pose places it in the
-//! world. `disp` is the vertex's distance from its rest position in units of
+//! Positions are in the car's frame in units of [`POS_UNIT_M`] (2^-12 m,
+//! ±8 m); a pose places it in the world. A vertex is sent when its
+//! quantised position changes, so 8 bytes a vertex carry a change. `disp` is the vertex's distance from its rest position in units of
 //! [`DISP_UNIT_M`] (0.1 mm, saturating at 6.55 m).
 
 use std::collections::BTreeMap;
@@ -39,10 +40,9 @@ pub const DISP_UNIT_M: f32 = 1.0e-4;
 pub const MAX_VERTICES: usize = 1 << 20;
 /// Most triangles of one model.
 pub const MAX_TRIANGLES: usize = 1 << 21;
-/// A vertex is sent again once it is this far (m, along any axis) from
-/// the position pages hold: settling below it is not worth the bytes, and
-/// what pages hold never strays further than this from the mirror.
-pub const MIN_MOVE_M: f32 = 2.5e-4;
+/// The unit of positions on the page's wire, m (2^-12: a vertex is within
+/// 0.12 mm of the mirror's, and within ±8 m of the car's origin).
+pub const POS_UNIT_M: f32 = 1.0 / 4096.0;
 /// Most cars in a scene.
 pub const MAX_CARS: usize = 1024;
 
@@ -119,7 +119,9 @@ struct Model {
 #[derive(Debug)]
 struct Car {
     model: u32,
+    /// What pages hold: `codes` in metres.
     positions: Vec<Vec3>,
+    codes: Vec<[i16; 3]>,
     disp: Vec<u16>,
     pose: Option<Pose>,
     /// The pose the last [`Scene::poses_message`] carried.
@@ -207,9 +209,11 @@ impl Scene {
         if !self.cars.contains_key(&car) && self.cars.len() >= MAX_CARS {
             return Err(SceneError::TooManyCars);
         }
+        let codes: Vec<[i16; 3]> = m.rest.iter().map(|&p| pos_code(p)).collect();
         let c = Car {
             model,
-            positions: m.rest.clone(),
+            positions: codes.iter().map(|&c| pos_of(c)).collect(),
+            codes,
             disp: vec![0; m.rest.len()],
             pose: None,
             sent_pose: None,
@@ -220,9 +224,9 @@ impl Scene {
     }
 
     /// Moves `car`'s vertices to `positions` (car frame). Returns the
-    /// `RANGES` message of the vertices that moved by [`MIN_MOVE_M`] or
-    /// more from what the scene (and so every page) holds (`None`: none
-    /// did); the others keep their held position.
+    /// `RANGES` message of the vertices whose quantised position
+    /// ([`POS_UNIT_M`]) changed from what the scene (and so every page)
+    /// holds (`None`: none did).
     pub fn update_car(
         &mut self,
         car: u32,
@@ -242,13 +246,13 @@ impl Scene {
             .ok_or(SceneError::UnknownModel(c.model))?
             .rest;
         let mut ranges: Vec<(u32, u32)> = Vec::new();
-        for (i, (&new, old)) in positions.iter().zip(c.positions.iter_mut()).enumerate() {
-            if new.to_array().map(f32::to_bits) == old.to_array().map(f32::to_bits)
-                || (new - *old).abs().max_element() < MIN_MOVE_M
-            {
+        for (i, (&new, code)) in positions.iter().zip(c.codes.iter_mut()).enumerate() {
+            let q = pos_code(new);
+            if q == *code {
                 continue;
             }
-            *old = new;
+            *code = q;
+            c.positions[i] = pos_of(q);
             c.disp[i] = disp_units(new, rest[i]);
             let i = i as u32;
             match ranges.last_mut() {
@@ -331,6 +335,16 @@ impl Scene {
     }
 }
 
+/// `p` in [`POS_UNIT_M`], saturating (NaN is 0).
+fn pos_code(p: Vec3) -> [i16; 3] {
+    p.to_array()
+        .map(|v| (v / POS_UNIT_M).round().clamp(-32768.0, 32767.0) as i16)
+}
+
+fn pos_of(c: [i16; 3]) -> Vec3 {
+    Vec3::from_array(c.map(|v| f32::from(v) * POS_UNIT_M))
+}
+
 /// `p`'s distance from `rest` in [`DISP_UNIT_M`], saturating (a
 /// non-finite distance is the maximum).
 fn disp_units(p: Vec3, rest: Vec3) -> u16 {
@@ -362,10 +376,10 @@ fn pad4(out: &mut Vec<u8>) {
     }
 }
 
-fn put_vertices(out: &mut Vec<u8>, positions: &[Vec3], disp: &[u16]) {
-    for p in positions {
-        for v in p.to_array() {
-            put_f32(out, v);
+fn put_vertices(out: &mut Vec<u8>, codes: &[[i16; 3]], disp: &[u16]) {
+    for c in codes {
+        for v in c {
+            out.extend_from_slice(&v.to_le_bytes());
         }
     }
     for d in disp {
@@ -375,12 +389,13 @@ fn put_vertices(out: &mut Vec<u8>, positions: &[Vec3], disp: &[u16]) {
 }
 
 fn encode_info(tick_hz: u32, own_car: Option<u32>) -> Vec<u8> {
-    let mut out = Vec::with_capacity(20);
+    let mut out = Vec::with_capacity(24);
     header(&mut out, kind::INFO, PAGE_PROTOCOL, 0);
     put_u32(&mut out, tick_hz);
     put_u32(&mut out, own_car.unwrap_or(u32::MAX));
     put_f32(&mut out, DISP_UNIT_M);
     put_f32(&mut out, AUTO_MAX_STEP_M);
+    put_f32(&mut out, POS_UNIT_M);
     out
 }
 
@@ -404,18 +419,18 @@ fn encode_model(model: u32, m: &Model) -> Vec<u8> {
 }
 
 fn encode_car(car: u32, c: &Car) -> Vec<u8> {
-    let mut out = Vec::with_capacity(16 + c.positions.len() * 14 + 2);
+    let mut out = Vec::with_capacity(16 + c.positions.len() * 8 + 2);
     header(&mut out, kind::CAR, 0, 0);
     put_u32(&mut out, car);
     put_u32(&mut out, c.model);
     put_u32(&mut out, c.positions.len() as u32);
-    put_vertices(&mut out, &c.positions, &c.disp);
+    put_vertices(&mut out, &c.codes, &c.disp);
     out
 }
 
 fn encode_ranges(car: u32, c: &Car, ranges: &[(u32, u32)]) -> Vec<u8> {
     let vertices: u32 = ranges.iter().map(|r| r.1).sum();
-    let mut out = Vec::with_capacity(12 + ranges.len() * 12 + vertices as usize * 14);
+    let mut out = Vec::with_capacity(12 + ranges.len() * 12 + vertices as usize * 8);
     header(&mut out, kind::RANGES, 0, 0);
     put_u32(&mut out, car);
     put_u32(&mut out, ranges.len() as u32);
@@ -423,7 +438,7 @@ fn encode_ranges(car: u32, c: &Car, ranges: &[(u32, u32)]) -> Vec<u8> {
         put_u32(&mut out, start);
         put_u32(&mut out, len);
         let r = start as usize..(start + len) as usize;
-        put_vertices(&mut out, &c.positions[r.clone()], &c.disp[r]);
+        put_vertices(&mut out, &c.codes[r.clone()], &c.disp[r]);
     }
     out
 }
@@ -462,9 +477,17 @@ mod tests {
         u16::from_le_bytes(b[at..at + 2].try_into().unwrap())
     }
 
-    /// A model of `n` vertices on a line and a fan of triangles.
+    fn pos_at(b: &[u8], at: usize) -> Vec3 {
+        let c = |k: usize| f32::from(u16_at(b, at + k * 2) as i16) * POS_UNIT_M;
+        Vec3::new(c(0), c(1), c(2))
+    }
+
+    /// A model of `n` vertices on a 1/16 m grid (exact in position units)
+    /// and a fan of triangles.
     fn scene(n: u32) -> Scene {
-        let rest: Vec<Vec3> = (0..n).map(|i| Vec3::new(i as f32, 0.0, 0.0)).collect();
+        let rest: Vec<Vec3> = (0..n)
+            .map(|i| Vec3::new((i % 100) as f32 * 0.0625, (i / 100) as f32 * 0.0625, 0.0))
+            .collect();
         let tris: Vec<[u32; 3]> = (1..n - 1).map(|i| [0, i, i + 1]).collect();
         let mut s = Scene::new(60);
         s.add_model(7, rest, &tris).unwrap();
@@ -482,19 +505,18 @@ mod tests {
             let start = u32_at(msg, at);
             let len = u32_at(msg, at + 4) as usize;
             at += 8;
-            let pos: Vec<Vec3> = (0..len)
-                .map(|i| {
-                    let o = at + i * 12;
-                    Vec3::new(f32_at(msg, o), f32_at(msg, o + 4), f32_at(msg, o + 8))
-                })
-                .collect();
-            at += len * 12;
+            let pos: Vec<Vec3> = (0..len).map(|i| pos_at(msg, at + i * 6)).collect();
+            at += len * 6;
             let disp: Vec<u16> = (0..len).map(|i| u16_at(msg, at + i * 2)).collect();
-            at += (len * 2).div_ceil(4) * 4;
+            at += len * 2;
             out.push((start, pos, disp));
         }
         assert_eq!(at, msg.len(), "trailing bytes");
         out
+    }
+
+    fn near(a: Vec3, b: Vec3) -> bool {
+        (a - b).abs().max_element() <= POS_UNIT_M / 2.0
     }
 
     #[test]
@@ -510,22 +532,26 @@ mod tests {
         let r = ranges(&msg);
         assert_eq!(r.len(), 2);
         assert_eq!(r[0].0, 10);
-        assert_eq!(r[0].1, p[10..13].to_vec());
+        for (got, want) in r[0].1.iter().zip(&p[10..13]) {
+            assert!(near(*got, *want), "{got} {want}");
+        }
         assert_eq!(r[0].2, vec![500, 500, 500]);
         assert_eq!(r[1].0, 500);
         assert_eq!(r[1].2, vec![20]);
-        // 12 header + 2 × 8 range heads + 4 vertices × 12 + disp 6→8 and 2→4.
-        assert_eq!(msg.len(), 12 + 16 + 48 + 8 + 4);
-        // The same positions again: nothing to send; nor for a settling
-        // move below MIN_MOVE_M, which pages do not get.
+        // 12 header + 2 × 8 range heads + 4 vertices × (6 + 2).
+        assert_eq!(msg.len(), 12 + 16 + 4 * 8);
+        // The same positions again: nothing to send; nor for a move within
+        // the position quantum (0.1 mm of 0.24), which pages do not get.
         assert_eq!(s.update_car(3, &p).unwrap(), None);
+        let held = s.positions(3).unwrap()[11];
         let mut q = p.clone();
-        q[11].y += 0.0002;
-        assert_eq!(s.update_car(3, &q).unwrap(), None);
-        assert_eq!(s.positions(3).unwrap()[11], p[11], "held, not moved");
         q[11].y += 0.0001;
+        assert_eq!(s.update_car(3, &q).unwrap(), None);
+        assert_eq!(s.positions(3).unwrap()[11], held, "held, not moved");
+        q[11].y += 0.0002;
         let r = ranges(&s.update_car(3, &q).unwrap().unwrap());
         assert_eq!((r.len(), r[0].0, r[0].2[0]), (1, 11, 503));
+        assert!(near(r[0].1[0], q[11]));
         p[11] = q[11];
         // Moving one dent back sends just it, and its displacement is 0.
         p[500].z += 0.002;
@@ -562,6 +588,7 @@ mod tests {
         let info = &full[0];
         assert_eq!((info[1], u32_at(info, 4)), (PAGE_PROTOCOL, 60));
         assert_eq!(f32_at(info, 12), DISP_UNIT_M);
+        assert_eq!(f32_at(info, 20), POS_UNIT_M);
         // The model: 98 triangles of u16 indices.
         let model = &full[1];
         assert_eq!((model[1], u32_at(model, 4), u32_at(model, 8)), (2, 7, 100));
@@ -573,10 +600,17 @@ mod tests {
             (u32_at(car, 4), u32_at(car, 8), u32_at(car, 12)),
             (3, 7, 100)
         );
-        assert_eq!(f32_at(car, 16 + 42 * 12), 42.25);
-        assert_eq!(u16_at(car, 16 + 1200 + 42 * 2), 2500);
-        assert_eq!(u16_at(car, 16 + 1200 + 41 * 2), 0);
-        assert_eq!(car.len(), 16 + 100 * 14);
+        assert!(near(
+            pos_at(car, 16 + 42 * 6),
+            Vec3::new(42.0 * 0.0625 + 0.25, 0.0, 0.0)
+        ));
+        assert!(near(
+            pos_at(car, 16 + 41 * 6),
+            Vec3::new(41.0 * 0.0625, 0.0, 0.0)
+        ));
+        assert_eq!(u16_at(car, 16 + 600 + 42 * 2), 2500);
+        assert_eq!(u16_at(car, 16 + 600 + 41 * 2), 0);
+        assert_eq!(car.len(), 16 + 100 * 8);
         // The pose.
         let poses = &full[3];
         assert_eq!((u16_at(poses, 2), u32_at(poses, 4)), (1, 3));
@@ -630,12 +664,13 @@ mod tests {
         assert_eq!(s.update_car(9, &[]), Err(SceneError::UnknownCar(9)));
         // A NaN position saturates its displacement.
         let mut p = s.positions(3).unwrap().to_vec();
-        p[2] = Vec3::NAN;
+        p[2] = Vec3::new(f32::NAN, 1.0, 0.0);
         s.update_car(3, &p).unwrap().unwrap();
         assert_eq!(s.displacements(3).unwrap()[2], u16::MAX);
-        // A vertex 10 m away saturates too.
-        p[2] = Vec3::new(2.0, 10.0, 0.0);
+        // A vertex 10 m away saturates too, and its position stops at 8 m.
+        p[2] = Vec3::new(0.1, 10.0, 0.0);
         s.update_car(3, &p).unwrap().unwrap();
         assert_eq!(s.displacements(3).unwrap()[2], u16::MAX);
+        assert!((s.positions(3).unwrap()[2].y - 8.0).abs() < 1e-3);
     }
 }

@@ -43,11 +43,12 @@ uniform mat4 u_viewProj;
 uniform vec3 u_carPos;
 uniform vec4 u_carRot;
 uniform float u_dispUnit;
+uniform float u_posUnit;
 out vec3 v_world;
 out float v_disp;
 vec3 rotate(vec4 q, vec3 v) { return v + 2.0 * cross(q.xyz, cross(q.xyz, v) + q.w * v); }
 void main() {
-  v_world = rotate(u_carRot, a_pos) + u_carPos;
+  v_world = rotate(u_carRot, a_pos * u_posUnit) + u_carPos;
   v_disp = a_disp * u_dispUnit;
   gl_Position = u_viewProj * vec4(v_world, 1.0);
 }`;
@@ -138,6 +139,7 @@ function makeGrid(half, step) {
 // ---- scene ------------------------------------------------------------------
 
 let dispUnit = 1e-4;
+let posUnit = 1 / 4096;
 let autoStep = 0.05;
 let ownCar = null;
 const models = new Map(); // id -> { vertices, ibo, count, type }
@@ -179,6 +181,7 @@ function onMessage(buf) {
       ownCar = own === 0xffffffff ? null : own;
       dispUnit = dv.getFloat32(12, true);
       autoStep = dv.getFloat32(16, true) || 0.05;
+      posUnit = dv.getFloat32(20, true);
       break;
     }
     case KIND.MODEL: {
@@ -197,8 +200,11 @@ function onMessage(buf) {
       const id = u32(4), model = u32(8), n = u32(12);
       const m = models.get(model);
       if (!m || m.vertices !== n) return;
-      const pos = new Float32Array(buf.slice(16, 16 + n * 12));
-      const disp = new Uint16Array(buf.slice(16 + n * 12, 16 + n * 14));
+      if (buf.byteLength < 16 + n * 8) return;
+      const codes = new Int16Array(buf, 16, n * 3);
+      const pos = new Float32Array(n * 3);
+      for (let i = 0; i < n * 3; i++) pos[i] = codes[i] * posUnit;
+      const disp = new Uint16Array(buf.slice(16 + n * 6, 16 + n * 8));
       let c = cars.get(id);
       if (!c) {
         c = { vao: gl.createVertexArray(), pbo: gl.createBuffer(), dbo: gl.createBuffer(), pose: null };
@@ -207,9 +213,9 @@ function onMessage(buf) {
       Object.assign(c, { model, vertices: n, pos, disp, maxDisp: maxOf(disp) });
       gl.bindVertexArray(c.vao);
       gl.bindBuffer(gl.ARRAY_BUFFER, c.pbo);
-      gl.bufferData(gl.ARRAY_BUFFER, pos, gl.DYNAMIC_DRAW);
+      gl.bufferData(gl.ARRAY_BUFFER, codes, gl.DYNAMIC_DRAW);
       gl.enableVertexAttribArray(0);
-      gl.vertexAttribPointer(0, 3, gl.FLOAT, false, 0, 0);
+      gl.vertexAttribPointer(0, 3, gl.SHORT, false, 0, 0);
       gl.bindBuffer(gl.ARRAY_BUFFER, c.dbo);
       gl.bufferData(gl.ARRAY_BUFFER, disp, gl.DYNAMIC_DRAW);
       gl.enableVertexAttribArray(1);
@@ -228,15 +234,15 @@ function onMessage(buf) {
         if (at + 8 > buf.byteLength) return;
         const start = u32(at), len = u32(at + 4);
         at += 8;
-        if (start + len > c.vertices || at + len * 14 > buf.byteLength) return;
-        const p = new Float32Array(buf, at, len * 3);
-        at += len * 12;
+        if (start + len > c.vertices || at + len * 8 > buf.byteLength) return;
+        const p = new Int16Array(buf, at, len * 3);
+        at += len * 6;
         const d = new Uint16Array(buf, at, len);
-        at += Math.ceil((len * 2) / 4) * 4;
-        c.pos.set(p, start * 3);
+        at += len * 2;
+        for (let i = 0; i < len * 3; i++) c.pos[start * 3 + i] = p[i] * posUnit;
         c.disp.set(d, start);
         gl.bindBuffer(gl.ARRAY_BUFFER, c.pbo);
-        gl.bufferSubData(gl.ARRAY_BUFFER, start * 12, p);
+        gl.bufferSubData(gl.ARRAY_BUFFER, start * 6, p);
         gl.bindBuffer(gl.ARRAY_BUFFER, c.dbo);
         gl.bufferSubData(gl.ARRAY_BUFFER, start * 2, d);
         view.rangeVertices += len;
@@ -498,6 +504,7 @@ function draw() {
   gl.useProgram(carProg.p);
   gl.uniformMatrix4fv(carProg.u.u_viewProj, false, viewProj);
   gl.uniform1f(carProg.u.u_dispUnit, dispUnit);
+  gl.uniform1f(carProg.u.u_posUnit, posUnit);
   gl.uniform1f(carProg.u.u_maxDisp, scaleMax());
   for (const [id, c] of cars) {
     const m = models.get(c.model);
