@@ -27,7 +27,7 @@ use crumple_client::view::{self, FeedConfig};
 use crumple_tests::{pin_of, test_args};
 
 /// The whole test's bound.
-const BOUND: Duration = Duration::from_secs(90);
+const BOUND: Duration = Duration::from_secs(60);
 const WIDTH: u32 = 960;
 const HEIGHT: u32 = 640;
 
@@ -310,7 +310,7 @@ async fn run(exe: PathBuf) {
 
     // Wait for a real dent (5 cm) and for the AI to stop and the cars to
     // settle, then stop the server: the scene freezes.
-    let deadline = Instant::now() + Duration::from_secs(40);
+    let deadline = Instant::now() + Duration::from_secs(25);
     loop {
         let dented = hub.summary().iter().any(|c| c.max_disp_m >= 0.05);
         if dented && t0.elapsed() >= Duration::from_secs(8) {

@@ -165,10 +165,10 @@ struct ViewArgs {
     #[arg(long, env = "CRUMPLE_ASSETS")]
     assets: Option<PathBuf>,
     /// Car poses sent to pages per second.
-    #[arg(long, default_value_t = crumple_client::view::feed::DEFAULT_POSE_HZ, value_parser = positive_seconds)]
+    #[arg(long, default_value_t = crumple_client::view::feed::DEFAULT_POSE_HZ, value_parser = positive_hz)]
     pose_hz: f64,
     /// Mesh updates sent to pages per second (changes in between coalesce).
-    #[arg(long, default_value_t = crumple_client::view::feed::DEFAULT_MESH_HZ, value_parser = positive_seconds)]
+    #[arg(long, default_value_t = crumple_client::view::feed::DEFAULT_MESH_HZ, value_parser = positive_hz)]
     mesh_hz: f64,
 }
 
@@ -183,6 +183,15 @@ fn positive_seconds(s: &str) -> Result<f64, String> {
         Err(format!(
             "{s:?}: must be a positive finite number of seconds"
         ))
+    }
+}
+
+fn positive_hz(s: &str) -> Result<f64, String> {
+    let x: f64 = s.parse().map_err(|e| format!("{s:?}: {e}"))?;
+    if x.is_finite() && x > 0.0 && x <= 120.0 {
+        Ok(x)
+    } else {
+        Err(format!("{s:?}: must be a rate in (0, 120] per second"))
     }
 }
 
@@ -347,6 +356,37 @@ mod tests {
                 bad,
             ]);
             assert!(r.is_err(), "--seconds {bad}");
+        }
+    }
+
+    #[test]
+    fn view_takes_its_flags() {
+        let cli = Cli::try_parse_from([
+            "crumple-client",
+            "view",
+            "--server",
+            "127.0.0.1:4433",
+            "--insecure",
+            "--http",
+            "127.0.0.1:0",
+            "--pose-hz",
+            "10",
+        ])
+        .unwrap();
+        let Cmd::View(v) = cli.cmd else {
+            panic!("not view")
+        };
+        assert_eq!(v.http, "127.0.0.1:0".parse::<SocketAddr>().unwrap());
+        assert_eq!((v.pose_hz, v.mesh_hz), (10.0, 10.0));
+        for bad in [
+            &["--http", "nowhere"][..],
+            &["--pose-hz", "0"],
+            &["--mesh-hz", "nan"],
+            &["--mesh-hz", "1000"],
+        ] {
+            let mut args = vec!["crumple-client", "view", "--server", "x:1", "--insecure"];
+            args.extend_from_slice(bad);
+            assert!(Cli::try_parse_from(args).is_err(), "{bad:?}");
         }
     }
 }

@@ -403,4 +403,107 @@ mod tests {
             assert!(parse_head(bad).is_err(), "{bad:?}");
         }
     }
+
+    async fn next<S>(ws: &mut WebSocketStream<S>) -> Bytes
+    where
+        S: tokio::io::AsyncRead + tokio::io::AsyncWrite + Unpin,
+    {
+        loop {
+            let m = tokio::time::timeout(Duration::from_secs(5), ws.next())
+                .await
+                .unwrap()
+                .unwrap()
+                .unwrap();
+            if let Message::Binary(b) = m {
+                return b;
+            }
+        }
+    }
+
+    async fn server() -> (SocketAddr, SceneHub, watch::Sender<bool>) {
+        let hub = SceneHub::new(crate::view::Scene::new(60));
+        let rest: Vec<glam::Vec3> = (0..64)
+            .map(|i| glam::Vec3::new(i as f32 * 0.0625, 0.0, 0.0))
+            .collect();
+        hub.add_model(0, rest, &[[0, 1, 2], [2, 3, 4]]).unwrap();
+        hub.add_car(5, 0).unwrap();
+        let listener = TcpListener::bind("127.0.0.1:0").await.unwrap();
+        let addr = listener.local_addr().unwrap();
+        let (stop, stop_rx) = watch::channel(false);
+        tokio::spawn(serve(listener, hub.clone(), stop_rx));
+        (addr, hub, stop)
+    }
+
+    async fn raw(addr: SocketAddr, request: &[u8]) -> String {
+        let mut s = TcpStream::connect(addr).await.unwrap();
+        s.write_all(request).await.unwrap();
+        let mut out = Vec::new();
+        let _ = tokio::time::timeout(Duration::from_secs(5), s.read_to_end(&mut out)).await;
+        String::from_utf8_lossy(&out).into_owned()
+    }
+
+    #[tokio::test]
+    async fn routes_and_bad_requests() {
+        let (addr, _hub, stop) = server().await;
+        let page = raw(addr, b"GET /?focus=damaged HTTP/1.1\r\nHost: x\r\n\r\n").await;
+        assert!(page.starts_with("HTTP/1.1 200 OK\r\n"), "{page}");
+        assert!(page.contains("text/html") && page.contains("view.js"));
+        let js = raw(addr, b"GET /view.js HTTP/1.1\r\n\r\n").await;
+        assert!(js.contains("webgl2"));
+        let json = raw(addr, b"GET /scene.json HTTP/1.1\r\n\r\n").await;
+        let body = json.split("\r\n\r\n").nth(1).unwrap();
+        let v: serde_json::Value = serde_json::from_str(body).unwrap();
+        assert_eq!(v["cars"][0]["car"], 5);
+        assert_eq!(v["cars"][0]["vertices"], 64);
+        assert!(raw(addr, b"GET /nope HTTP/1.1\r\n\r\n")
+            .await
+            .starts_with("HTTP/1.1 404"));
+        assert!(raw(addr, b"POST / HTTP/1.1\r\n\r\n")
+            .await
+            .starts_with("HTTP/1.1 405"));
+        assert!(raw(addr, b"GET /ws HTTP/1.1\r\n\r\n")
+            .await
+            .starts_with("HTTP/1.1 400"));
+        assert!(raw(addr, b"\x00\x01garbage\r\n\r\n")
+            .await
+            .starts_with("HTTP/1.1 400"));
+        // A head longer than MAX_HEAD with no blank line: refused.
+        let long = vec![b'a'; MAX_HEAD + 100];
+        assert!(raw(addr, &long).await.starts_with("HTTP/1.1 400"));
+        // The server still serves after all that.
+        assert!(raw(addr, b"GET / HTTP/1.1\r\n\r\n")
+            .await
+            .starts_with("HTTP/1.1 200"));
+        let _ = stop.send(true);
+    }
+
+    #[tokio::test]
+    async fn a_page_gets_the_full_state_then_only_changes_over_a_real_websocket() {
+        use crate::view::scene::kind;
+        let (addr, hub, stop) = server().await;
+        let mut p: Vec<glam::Vec3> = hub.with_scene(|s| s.positions(5).unwrap().to_vec());
+        p[7].y += 0.1;
+        hub.update_car(5, &p).unwrap();
+        // A page connecting after the dent.
+        let (mut ws, _) = tokio_tungstenite::connect_async(format!("ws://{addr}/ws"))
+            .await
+            .unwrap();
+        let info = next(&mut ws).await;
+        assert_eq!(info[0], kind::INFO);
+        assert_eq!(next(&mut ws).await[0], kind::MODEL);
+        let car = next(&mut ws).await;
+        assert_eq!((car[0], car.len()), (kind::CAR, 16 + 64 * 8));
+        // The dent is in the full state: vertex 7's displacement, 0.1 m.
+        let d = u16::from_le_bytes([car[16 + 64 * 6 + 14], car[16 + 64 * 6 + 15]]);
+        assert_eq!(d, 1000);
+        assert_eq!(next(&mut ws).await[0], kind::READY);
+        // Then one change: one range of two vertices, 12 + 8 + 2 × 8 bytes.
+        p[8].y += 0.1;
+        p[9].y += 0.1;
+        hub.update_car(5, &p).unwrap();
+        let r = next(&mut ws).await;
+        assert_eq!((r[0], r.len()), (kind::RANGES, 36));
+        assert_eq!(u32::from_le_bytes([r[12], r[13], r[14], r[15]]), 8);
+        let _ = stop.send(true);
+    }
 }
