@@ -81,7 +81,8 @@ void main() {
 const LINE_VS = `#version 300 es
 layout(location = 0) in vec3 a_pos;
 uniform mat4 u_viewProj;
-void main() { gl_Position = u_viewProj * vec4(a_pos, 1.0); }`;
+uniform vec3 u_offset;
+void main() { gl_Position = u_viewProj * vec4(a_pos + u_offset, 1.0); }`;
 const LINE_FS = `#version 300 es
 precision mediump float;
 out vec4 o_colour;
@@ -122,8 +123,12 @@ if (gl) {
 
 function makeGrid(half, step) {
   const v = [];
+  // Short segments, one a cell: some GL stacks drop a whole line that
+  // crosses the plane of the camera.
   for (let x = -half; x <= half; x += step) {
-    v.push(x, 0, -half, x, 0, half, -half, 0, x, half, 0, x);
+    for (let t = -half; t < half; t += step) {
+      v.push(x, 0, t, x, 0, t + step, t, 0, x, t + step, 0, x);
+    }
   }
   const vao = gl.createVertexArray();
   gl.bindVertexArray(vao);
@@ -375,7 +380,7 @@ function aimAt(id, onDent) {
     let r = 10;
     for (const p of ps) r = Math.max(r, Math.hypot(p[0] - mean[0], p[2] - mean[2]) + 4);
     cam.target = mean;
-    cam.dist = opts.dist ?? r * 2.2;
+    cam.dist = opts.dist ?? r * 1.5;
     cam.az = opts.az ?? cam.az;
     cam.el = opts.el ?? 35;
     return;
@@ -499,6 +504,8 @@ function draw() {
   viewProj = mul(proj, lookAt(eye(), cam.target, [0, 1, 0]));
   gl.useProgram(lineProg.p);
   gl.uniformMatrix4fv(lineProg.u.u_viewProj, false, viewProj);
+  // The ground grid follows the camera's target, in whole cells.
+  gl.uniform3f(lineProg.u.u_offset, Math.round(cam.target[0] / 5) * 5, 0, Math.round(cam.target[2] / 5) * 5);
   gl.bindVertexArray(grid.vao);
   gl.drawArrays(gl.LINES, 0, grid.count);
   gl.useProgram(carProg.p);
