@@ -12,7 +12,7 @@ use std::path::PathBuf;
 use std::time::Duration;
 
 use tokio::sync::watch;
-use tracing::{debug, info};
+use tracing::{debug, info, warn};
 
 use crumple_shared::wire::{DisconnectReason, Role};
 
@@ -68,13 +68,56 @@ fn interval(hz: f64, default: f64) -> tokio::time::Interval {
     i
 }
 
-/// Connects as a spectator and feeds `hub` until `stop` turns true or the
-/// session ends.
+/// First wait before connecting again after a session that was welcomed
+/// ended (doubling up to [`RECONNECT_MAX`]).
+pub const RECONNECT_FIRST: Duration = Duration::from_millis(500);
+/// Longest wait between reconnects.
+pub const RECONNECT_MAX: Duration = Duration::from_secs(8);
+
+/// Connects as a spectator and feeds `hub` until `stop` turns true. A
+/// session that ends after it was welcomed (the server restarted, the
+/// link dropped) is followed by a new one, with backoff, and pages keep
+/// the last state meanwhile; a first session that is never welcomed (no
+/// server, wrong pin, refused) ends the feed with why.
 pub async fn run_feed(
     cfg: FeedConfig,
     hub: SceneHub,
     mut stop: watch::Receiver<bool>,
 ) -> Result<FeedEnd, ViewError> {
+    let mut wait = RECONNECT_FIRST;
+    let mut ever_welcomed = false;
+    loop {
+        let (end, welcomed) = session(&cfg, &hub, &mut stop).await?;
+        ever_welcomed |= welcomed;
+        if end == FeedEnd::Stopped || !ever_welcomed {
+            return Ok(end);
+        }
+        if welcomed {
+            wait = RECONNECT_FIRST;
+        }
+        warn!(
+            ?end,
+            wait_s = wait.as_secs_f64(),
+            "viewer's session ended; connecting again"
+        );
+        tokio::select! {
+            () = tokio::time::sleep(wait) => {}
+            _ = stop.changed() => {}
+        }
+        if *stop.borrow() {
+            return Ok(FeedEnd::Stopped);
+        }
+        wait = (wait * 2).min(RECONNECT_MAX);
+    }
+}
+
+/// One session; whether it was welcomed.
+async fn session(
+    cfg: &FeedConfig,
+    hub: &SceneHub,
+    stop: &mut watch::Receiver<bool>,
+) -> Result<(FeedEnd, bool), ViewError> {
+    let mut welcomed = false;
     let game = GameConfig {
         role: Role::Spectator,
         normals: false,
@@ -117,7 +160,7 @@ pub async fn run_feed(
                     client.leave();
                     // Let the goodbye go out.
                     tokio::time::sleep(Duration::from_millis(50)).await;
-                    return Ok(FeedEnd::Stopped);
+                    return Ok((FeedEnd::Stopped, welcomed));
                 }
             },
         }
@@ -129,7 +172,10 @@ pub async fn run_feed(
                     tick_hz,
                 } => {
                     info!(client = id, ?car, "viewer joined as a spectator");
-                    hub.set_info(u32::from(tick_hz), car);
+                    welcomed = true;
+                    // A new session: its models and cars may not be the
+                    // last one's.
+                    hub.reset(u32::from(tick_hz), car);
                 }
                 GameEvent::CarSpawned { car, model, .. } => {
                     if !hub.has_model(model) {
@@ -152,11 +198,12 @@ pub async fn run_feed(
                 }
                 GameEvent::Behind { .. } => {}
                 GameEvent::Disconnected { reason, error } => {
-                    return Ok(match (reason, error) {
+                    let end = match (reason, error) {
                         (Some(r), _) => FeedEnd::Closed(r),
                         (None, Some(e)) => FeedEnd::Lost(e.to_string()),
                         (None, None) => FeedEnd::Lost("connection ended".into()),
-                    });
+                    };
+                    return Ok((end, welcomed));
                 }
             }
         }

@@ -94,6 +94,17 @@ impl SceneHub {
         self.lock().scene.set_info(tick_hz, own_car);
     }
 
+    /// Empties the scene for a new session of `tick_hz` and tells every
+    /// page (the empty full state: `INFO` resets a page).
+    pub fn reset(&self, tick_hz: u32, own_car: Option<u32>) {
+        let mut g = self.lock();
+        g.scene.clear();
+        g.scene.set_info(tick_hz, own_car);
+        for m in g.scene.full_state() {
+            let _ = self.tx.send(Bytes::from(m));
+        }
+    }
+
     /// [`Scene::has_model`].
     pub fn has_model(&self, model: u32) -> bool {
         self.lock().scene.has_model(model)
@@ -206,5 +217,11 @@ mod tests {
         );
         let st = hub.stats();
         assert_eq!((st.range_messages, st.full_states), (2, 1));
+        // A new session empties the scene, and pages are told so.
+        hub.reset(30, None);
+        assert_eq!(sub.rx.try_recv().unwrap()[0], kind::INFO);
+        assert_eq!(sub.rx.try_recv().unwrap()[0], kind::READY);
+        assert!(hub.summary().is_empty());
+        assert!(!hub.has_model(0));
     }
 }

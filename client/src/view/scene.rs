@@ -168,6 +168,12 @@ impl Scene {
         self.own_car = own_car;
     }
 
+    /// Forgets every model and car (a new session: its models may differ).
+    pub fn clear(&mut self) {
+        self.models.clear();
+        self.cars.clear();
+    }
+
     /// Whether the scene has `model`.
     pub fn has_model(&self, model: u32) -> bool {
         self.models.contains_key(&model)

@@ -160,6 +160,7 @@ function reset() {
   for (const m of models.values()) gl.deleteBuffer(m.ibo);
   cars.clear();
   models.clear();
+  for (const o of [...picker.options]) if (o.value !== 'all') o.remove();
   view.ready = false;
 }
 
