@@ -7,6 +7,8 @@
 //! is drawn, and the heat map shows its dent (hot colours around the dent,
 //! cold blue on the rest of the car).
 //!
+//! A second test restarts the server under the viewer.
+//!
 //! Skips with a message when no Chromium is installed, unless
 //! `CRUMPLE_REQUIRE_BROWSER=1` (set by `.ci/run`), which makes it fail.
 //! `CRUMPLE_VIEWER_SCREENSHOT=FILE` keeps the screenshot (docs/viewer.png).
@@ -418,4 +420,65 @@ async fn run(exe: PathBuf) {
         px.rest_heat
     );
     let _ = viewer.stop().await;
+}
+
+/// The viewer outlives a server restart: its spectator connects again,
+/// the scene is emptied and filled with the new server's cars (here a
+/// different number of them), and a page keeps being served throughout.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn e2e_viewer_follows_a_server_restart() {
+    tokio::time::timeout(BOUND, async {
+        let certs = tempfile::tempdir().unwrap();
+        let mut args = test_args();
+        args.cert_out = Some(certs.path().to_owned());
+        args.cars = 3;
+        let first = crumple_server::start(args.clone()).await.unwrap();
+        let addr = first.local_addr;
+        let viewer = view::start(
+            "127.0.0.1:0".parse().unwrap(),
+            FeedConfig {
+                server: addr,
+                pin: pin_of(&first),
+                token: String::new(),
+                assets: None,
+                pose_hz: 20.0,
+                mesh_hz: 10.0,
+            },
+        )
+        .await
+        .unwrap();
+        let cars = |n: usize| {
+            let hub = viewer.hub.clone();
+            async move {
+                let deadline = Instant::now() + Duration::from_secs(15);
+                while hub.summary().len() != n {
+                    assert!(Instant::now() < deadline, "{:?}", hub.summary());
+                    tokio::time::sleep(Duration::from_millis(50)).await;
+                }
+            }
+        };
+        cars(3).await;
+        first.shutdown().await;
+        // The same address and certificate, two cars.
+        args.bind = addr;
+        args.cars = 2;
+        // (The first server's socket may take a moment to close.)
+        let deadline = Instant::now() + Duration::from_secs(5);
+        let second = loop {
+            match crumple_server::start(args.clone()).await {
+                Ok(s) => break s,
+                Err(e) => {
+                    assert!(Instant::now() < deadline, "restart: {e}");
+                    tokio::time::sleep(Duration::from_millis(100)).await;
+                }
+            }
+        };
+        cars(2).await;
+        let page = tokio::net::TcpStream::connect(viewer.http_addr).await;
+        assert!(page.is_ok());
+        assert_eq!(viewer.stop().await.unwrap(), view::FeedEnd::Stopped);
+        second.shutdown().await;
+    })
+    .await
+    .unwrap();
 }
