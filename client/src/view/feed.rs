@@ -17,7 +17,7 @@ use tracing::{debug, info, warn};
 use crumple_shared::wire::{DisconnectReason, Role};
 
 use super::hub::SceneHub;
-use super::scene::Pose;
+use super::scene::{Pose, SceneError};
 use super::ViewError;
 use crate::game::{GameClient, GameConfig, GameEvent, PoseKind};
 use crate::mirror::resolve_mesh;
@@ -151,7 +151,8 @@ async fn session(
             _ = meshes.tick() => {
                 for car in std::mem::take(&mut dirty) {
                     if let Some(m) = client.mesh(car) {
-                        hub.update_car(car, m.positions)?;
+                        // A car left out of the scene has nothing to update.
+                        let _ = hub.update_car(car, m.positions);
                     }
                 }
             },
@@ -178,18 +179,12 @@ async fn session(
                     hub.reset(u32::from(tick_hz), car);
                 }
                 GameEvent::CarSpawned { car, model, .. } => {
-                    if !hub.has_model(model) {
-                        // The rest shape from the model itself: the car's
-                        // mesh may already hold damage that came in the same
-                        // poll.
-                        let session = client.replica().session();
-                        let Some(info) = session.models().get(&model) else {
-                            continue;
-                        };
-                        let mesh = resolve_mesh(info, cfg.assets.as_deref(), session.mesh(model))?;
-                        hub.add_model(model, mesh.positions, &mesh.triangles)?;
+                    // A car the scene cannot take (its model too large,
+                    // say) is left out, and the others are still shown.
+                    if let Err(e) = add_car(&client, hub, cfg, car, model) {
+                        warn!(car, model, error = %e, "car left out of the view");
+                        continue;
                     }
-                    hub.add_car(car, model)?;
                     dirty.insert(car);
                     debug!(car, model, "car in the scene");
                 }
@@ -208,4 +203,27 @@ async fn session(
             }
         }
     }
+}
+
+/// Puts `car` of `model` into the scene, and the model first if it is new:
+/// its rest shape from the model itself (the car's mesh may already hold
+/// damage that came in the same poll).
+fn add_car(
+    client: &GameClient,
+    hub: &SceneHub,
+    cfg: &FeedConfig,
+    car: u32,
+    model: u32,
+) -> Result<(), ViewError> {
+    if !hub.has_model(model) {
+        let session = client.replica().session();
+        let info = session
+            .models()
+            .get(&model)
+            .ok_or(SceneError::UnknownModel(model))?;
+        let mesh = resolve_mesh(info, cfg.assets.as_deref(), session.mesh(model))?;
+        hub.add_model(model, mesh.positions, &mesh.triangles)?;
+    }
+    hub.add_car(car, model)?;
+    Ok(())
 }
