@@ -102,7 +102,7 @@ pub async fn run_feed(
         );
         tokio::select! {
             () = tokio::time::sleep(wait) => {}
-            _ = stop.changed() => {}
+            r = stop.changed() => if r.is_err() { return Ok(FeedEnd::Stopped) },
         }
         if *stop.borrow() {
             return Ok(FeedEnd::Stopped);
@@ -156,8 +156,9 @@ async fn session(
                     }
                 }
             },
-            _ = stop.changed() => {
-                if *stop.borrow() {
+            r = stop.changed() => {
+                // A dropped handle stops the viewer too.
+                if r.is_err() || *stop.borrow() {
                     client.leave();
                     // Let the goodbye go out.
                     tokio::time::sleep(Duration::from_millis(50)).await;

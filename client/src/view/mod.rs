@@ -61,7 +61,7 @@ pub enum ViewError {
     Scene(#[from] scene::SceneError),
 }
 
-/// A running viewer.
+/// A running viewer (dropping it stops the feed and the HTTP server).
 #[derive(Debug)]
 pub struct ViewHandle {
     /// Where the page is served.
