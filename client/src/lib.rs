@@ -6,9 +6,10 @@
 //! (non-blocking connect, input, events, meshes with changed vertex ranges,
 //! snapshot interpolation of transforms). The `crumple-client` binary runs
 //! headless bots (many on one runtime, optionally behind a seeded lossy
-//! relay; each bot is a user of [`game`]), mints tokens and pings a server
-//! (the container's health check), and serves a live viewer to the
-//! browser ([`view`], a spectator).
+//! relay; each bot is a user of [`game`]), mints tokens, pings a server
+//! (the container's health check), writes every car as glTF binary with
+//! a damage heat map, joined as a spectator ([`snapshot`]), and serves a
+//! live viewer to the browser ([`view`], a spectator too).
 //!
 //! What it does not do: no simulation (the server is authoritative), no
 //! rendering of its own (the viewer's page draws with the browser's
@@ -21,6 +22,7 @@ pub mod expect;
 pub mod game;
 pub mod impair;
 pub mod mirror;
+pub mod snapshot;
 pub mod swarm;
 pub mod tls;
 pub mod view;

@@ -1,5 +1,7 @@
 //! The viewer's heat-map colour scale: displacement from rest, `0..max`
-//! metres, to blue → green → yellow → red (Kenwright 2015, Fig. 7 style).
+//! metres, to blue → green → yellow → red (Kenwright 2015, Fig. 7 style):
+//! the shared scale [`crumple_shared::export::heat_color`] (the glTF
+//! export's too) at `t = d / max`.
 //!
 //! | share of `max` | colour |
 //! |---:|---|
@@ -10,19 +12,14 @@
 //!
 //! Linear in between; a negative, NaN or zero-`max` input is blue. The page's
 //! fragment shader (`page/view.js`, `heat()`) computes the same function on
-//! the GPU from the per-vertex displacement the scene sends; [`heat_rgb`] is
-//! the reference the tests hold the screenshot against. At the merge with
-//! `crumple_shared::export`'s documented colour function the two are to be
-//! unified: this module then re-exports that one and the shader copies its
-//! stops.
+//! the GPU from the per-vertex displacement the scene sends (the GLSL copy
+//! in `crumple_shared::export::heat`'s docs); [`heat_rgb`] is the reference
+//! the tests hold it against. The page writes the colours to the canvas as
+//! they are (the glTF export's are linear vertex colours, which a glTF
+//! viewer converts to sRGB: the four stops look the same, the blends
+//! between them lighter there).
 
-/// The scale's colour stops, `(share of max, [r, g, b])`.
-pub const HEAT_STOPS: [(f32, [f32; 3]); 4] = [
-    (0.0, [0.0, 0.0, 1.0]),
-    (1.0 / 3.0, [0.0, 1.0, 0.0]),
-    (2.0 / 3.0, [1.0, 1.0, 0.0]),
-    (1.0, [1.0, 0.0, 0.0]),
-];
+pub use crumple_shared::export::HEAT_STOPS;
 
 /// The automatic top of the scale is the scene's largest displacement
 /// rounded up to a multiple of this, m (the page's `?max=M` fixes it).
@@ -41,24 +38,8 @@ pub fn auto_max(largest: f32) -> f32 {
 
 /// The colour of displacement `d` on the scale `0..max` (m), as 0..1 RGB.
 pub fn heat(d: f32, max: f32) -> [f32; 3] {
-    let t = if max > 0.0 && d > 0.0 {
-        (d / max).min(1.0)
-    } else {
-        0.0
-    };
-    let mut prev = HEAT_STOPS[0];
-    for stop in HEAT_STOPS.iter().skip(1) {
-        if t <= stop.0 {
-            let f = (t - prev.0) / (stop.0 - prev.0);
-            let mut c = [0.0; 3];
-            for (i, ci) in c.iter_mut().enumerate() {
-                *ci = prev.1[i] + (stop.1[i] - prev.1[i]) * f;
-            }
-            return c;
-        }
-        prev = *stop;
-    }
-    HEAT_STOPS[3].1
+    let t = if max > 0.0 && d > 0.0 { d / max } else { 0.0 };
+    crumple_shared::export::heat_color(t)
 }
 
 /// [`heat`] as 8-bit RGB.
@@ -83,6 +64,16 @@ mod tests {
         assert_eq!(auto_max(0.0), 0.05);
         assert_eq!(auto_max(f32::NAN), 0.05);
         assert!((auto_max(0.536) - 0.55).abs() < 1e-6);
+        // The page's shader has the same stops.
+        let js = crate::view::http::VIEW_JS;
+        for stop in [
+            "vec3(0.0, 0.0, 1.0), vec3(0.0, 1.0, 0.0), t * 3.0",
+            "vec3(0.0, 1.0, 0.0), vec3(1.0, 1.0, 0.0), t * 3.0 - 1.0",
+            "vec3(1.0, 1.0, 0.0), vec3(1.0, 0.0, 0.0), t * 3.0 - 2.0",
+        ] {
+            assert!(js.contains(stop), "{stop}");
+        }
+        assert_eq!(HEAT_STOPS[1], (1.0 / 3.0, [0.0, 1.0, 0.0]));
         // Bad inputs are blue, never a panic.
         for (d, m) in [(-1.0, 0.3), (f32::NAN, 0.3), (0.1, 0.0), (0.1, f32::NAN)] {
             assert_eq!(heat_rgb(d, m), [0, 0, 255], "{d} {m}");
