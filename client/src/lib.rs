@@ -7,11 +7,13 @@
 //! snapshot interpolation of transforms). The `crumple-client` binary runs
 //! headless bots (many on one runtime, optionally behind a seeded lossy
 //! relay; each bot is a user of [`game`]), mints tokens, pings a server
-//! (the container's health check) and writes every car as glTF binary with
-//! a damage heat map, joined as a spectator ([`snapshot`]).
+//! (the container's health check), writes every car as glTF binary with
+//! a damage heat map, joined as a spectator ([`snapshot`]), and serves a
+//! live viewer to the browser ([`view`], a spectator too).
 //!
 //! What it does not do: no simulation (the server is authoritative), no
-//! rendering, no prediction (the own car is shown as the server sends it;
+//! rendering of its own (the viewer's page draws with the browser's
+//! WebGL2), no prediction (the own car is shown as the server sends it;
 //! transforms are interpolated a few ticks in the past, see
 //! [`game::interp`]).
 
@@ -23,6 +25,7 @@ pub mod mirror;
 pub mod snapshot;
 pub mod swarm;
 pub mod tls;
+pub mod view;
 
 pub use bot::{client_endpoint, connect, connect_with_backoff, BotReport, ClientError};
 pub use expect::{ExpectError, Expected};

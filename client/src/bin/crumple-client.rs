@@ -44,6 +44,9 @@ enum Cmd {
         #[arg(long, default_value = "bot")]
         subject: String,
     },
+    /// Join a server and serve a live viewer of every car's damage to the
+    /// browser (WebGL2 page with a heat map, an orbit camera, a car picker).
+    View(ViewArgs),
     /// Join as a spectator and write every car's deformed mesh as glTF
     /// binary with a displacement heat map (OUT/car-<id>-<asset>.glb); the
     /// JSON report goes to stdout.
@@ -151,6 +154,32 @@ struct BotArgs {
 }
 
 #[derive(Debug, Args)]
+struct ViewArgs {
+    #[command(flatten)]
+    target: Target,
+    /// Where to serve the page (HTTP, no TLS: keep it on loopback or a trusted LAN).
+    #[arg(long, env = "CRUMPLE_VIEW_HTTP", default_value = "127.0.0.1:8080")]
+    http: SocketAddr,
+    /// Token presented to the server.
+    #[arg(
+        long,
+        env = "CRUMPLE_TOKEN",
+        default_value = "",
+        hide_env_values = true
+    )]
+    token: String,
+    /// Folder of local car assets (as for `bot --assets`).
+    #[arg(long, env = "CRUMPLE_ASSETS")]
+    assets: Option<PathBuf>,
+    /// Car poses sent to pages per second.
+    #[arg(long, default_value_t = crumple_client::view::feed::DEFAULT_POSE_HZ, value_parser = positive_hz)]
+    pose_hz: f64,
+    /// Mesh updates sent to pages per second (changes in between coalesce).
+    #[arg(long, default_value_t = crumple_client::view::feed::DEFAULT_MESH_HZ, value_parser = positive_hz)]
+    mesh_hz: f64,
+}
+
+#[derive(Debug, Args)]
 struct SnapshotArgs {
     #[command(flatten)]
     target: Target,
@@ -191,6 +220,15 @@ fn positive_seconds(s: &str) -> Result<f64, String> {
         Err(format!(
             "{s:?}: must be a positive finite number of seconds"
         ))
+    }
+}
+
+fn positive_hz(s: &str) -> Result<f64, String> {
+    let x: f64 = s.parse().map_err(|e| format!("{s:?}: {e}"))?;
+    if x.is_finite() && x > 0.0 && x <= 120.0 {
+        Ok(x)
+    } else {
+        Err(format!("{s:?}: must be a rate in (0, 120] per second"))
     }
 }
 
@@ -236,6 +274,30 @@ async fn run(cmd: Cmd) -> Result<ExitCode, String> {
                     .map_err(|e| e.to_string())?;
             println!("{t}");
             Ok(ExitCode::SUCCESS)
+        }
+        Cmd::View(a) => {
+            let feed = crumple_client::view::FeedConfig {
+                server: a.target.addr().await?,
+                pin: a.target.pin()?,
+                token: a.token,
+                assets: a.assets,
+                pose_hz: a.pose_hz,
+                mesh_hz: a.mesh_hz,
+            };
+            let viewer = crumple_client::view::start(a.http, feed)
+                .await
+                .map_err(|e| e.to_string())?;
+            println!("{}", serde_json::json!({ "viewer": viewer.url() }));
+            let stop = viewer.stopper();
+            tokio::spawn(async move {
+                if tokio::signal::ctrl_c().await.is_ok() {
+                    let _ = stop.send(true);
+                }
+            });
+            match viewer.wait().await.map_err(|e| e.to_string())? {
+                crumple_client::view::FeedEnd::Stopped => Ok(ExitCode::SUCCESS),
+                end => Err(format!("viewer: {end:?}")),
+            }
         }
         Cmd::Snapshot(a) => {
             let cfg = SnapshotConfig {
@@ -347,6 +409,37 @@ mod tests {
                 bad,
             ]);
             assert!(r.is_err(), "--seconds {bad}");
+        }
+    }
+
+    #[test]
+    fn view_takes_its_flags() {
+        let cli = Cli::try_parse_from([
+            "crumple-client",
+            "view",
+            "--server",
+            "127.0.0.1:4433",
+            "--insecure",
+            "--http",
+            "127.0.0.1:0",
+            "--pose-hz",
+            "10",
+        ])
+        .unwrap();
+        let Cmd::View(v) = cli.cmd else {
+            panic!("not view")
+        };
+        assert_eq!(v.http, "127.0.0.1:0".parse::<SocketAddr>().unwrap());
+        assert_eq!((v.pose_hz, v.mesh_hz), (10.0, 10.0));
+        for bad in [
+            &["--http", "nowhere"][..],
+            &["--pose-hz", "0"],
+            &["--mesh-hz", "nan"],
+            &["--mesh-hz", "1000"],
+        ] {
+            let mut args = vec!["crumple-client", "view", "--server", "x:1", "--insecure"];
+            args.extend_from_slice(bad);
+            assert!(Cli::try_parse_from(args).is_err(), "{bad:?}");
         }
     }
 }
