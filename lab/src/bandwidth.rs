@@ -22,8 +22,8 @@ use crumple_shared::world::{CarId, CarInput, CarModel, Obstacle, Spawn, World, W
 use glam::Vec3;
 use serde_json::{json, Value};
 
-use crate::chart::{self, Axes, Series};
-use crate::output::{f, round, Csv};
+use crate::chart::{self, Axes, Plot, Series, Style};
+use crate::output::{f, round, Csv, Table};
 use crate::{car, progress, LabError, RunOptions};
 
 const TICK_HZ: f64 = 60.0;
@@ -294,53 +294,18 @@ pub fn run_experiment(opts: &RunOptions) -> Result<Value, LabError> {
         ]);
     }
     csv.write(&opts.out, "bandwidth.csv")?;
-    // Chart: per-client bits per second against cars.
-    let mut series: Vec<Series> = reverses
+    let rows: Vec<ChartRow> = figures
         .iter()
-        .map(|&rev| Series {
-            label: match rev {
-                None => "damage + transforms, driving (no crash)".into(),
-                Some(d) => format!("damage + transforms, crashing (reverse {d} m)"),
-            },
-            points: figures
-                .iter()
-                .filter(|r| r.reverse_m == rev)
-                .map(|r| {
-                    let per_car = r.damage_bits_per_car_s + r.transform_bits_per_car_s;
-                    (f64::from(r.cars), (per_car * f64::from(r.cars)).max(1.0))
-                })
-                .collect(),
-            line: true,
+        .map(|r| ChartRow {
+            cars: f64::from(r.cars),
+            reverse_m: r.reverse_m.map(f64::from),
+            damage_bits_per_car_s: r.damage_bits_per_car_s,
+            transform_bits_per_car_s: r.transform_bits_per_car_s,
+            all_points_f32_bits_per_car_s: all_points_f32,
+            full_mesh_bits_per_car_s: full_mesh,
         })
         .collect();
-    for (label, per_car) in [
-        (
-            "baseline: every control point as f32, 60 Hz",
-            all_points_f32,
-        ),
-        ("baseline: full mesh, 60 Hz", full_mesh),
-        ("Rigs of Rods (~100 kbit/s per car)", 100_000.0),
-    ] {
-        series.push(Series {
-            label: label.into(),
-            points: cars
-                .iter()
-                .map(|&n| (f64::from(n), per_car * f64::from(n)))
-                .collect(),
-            line: true,
-        });
-    }
-    chart::xy(
-        &opts.out.join("bandwidth.svg"),
-        &Axes {
-            title: format!("Downstream bits per client per second ({})", car.name),
-            x_label: "cars".into(),
-            y_label: "bits per second per client".into(),
-            log_x: true,
-            log_y: true,
-        },
-        &series,
-    )?;
+    draw_chart(&opts.out, &car.name, &rows)?;
     // The headline: the most frequent crashing in the largest scene.
     let crashing = figures
         .iter()
@@ -384,4 +349,117 @@ pub fn run_experiment(opts: &RunOptions) -> Result<Value, LabError> {
             "converged": r.converged,
         })).collect::<Vec<_>>(),
     }))
+}
+
+/// Rigs of Rods' downstream per car, bits/s (every node, 10 Hz, half floats).
+pub const RIGS_OF_RODS_BITS_PER_CAR_S: f64 = 100_000.0;
+
+/// One run as the chart shows it (a row of `bandwidth.csv`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct ChartRow {
+    /// Cars in the scene.
+    pub cars: f64,
+    /// Metres backed off between impacts (`None`: driving, no crash).
+    pub reverse_m: Option<f64>,
+    /// Damage bits per car per second.
+    pub damage_bits_per_car_s: f64,
+    /// Transform bits per car per second.
+    pub transform_bits_per_car_s: f64,
+    /// Baseline: every control point as f32 at 60 Hz, bits per car per second.
+    pub all_points_f32_bits_per_car_s: f64,
+    /// Baseline: the full mesh at 60 Hz, bits per car per second.
+    pub full_mesh_bits_per_car_s: f64,
+}
+
+/// The rows of a `bandwidth.csv`.
+pub fn chart_rows(t: &Table) -> Result<Vec<ChartRow>, LabError> {
+    (0..t.len())
+        .map(|i| {
+            let rev = t.text(i, "reverse_m")?;
+            Ok(ChartRow {
+                cars: t.num(i, "cars")?,
+                reverse_m: if rev == "none" {
+                    None
+                } else {
+                    Some(t.num(i, "reverse_m")?)
+                },
+                damage_bits_per_car_s: t.num(i, "damage_bits_per_car_s")?,
+                transform_bits_per_car_s: t.num(i, "transform_bits_per_car_s")?,
+                all_points_f32_bits_per_car_s: t
+                    .num(i, "baseline_all_points_f32_bits_per_car_s")?,
+                full_mesh_bits_per_car_s: t.num(i, "baseline_full_mesh_bits_per_car_s")?,
+            })
+        })
+        .collect()
+}
+
+/// The bandwidth chart: bits per second to one client against cars, per
+/// crash rate (damage + transforms), against the naive baselines.
+pub fn plot(car: &str, rows: &[ChartRow]) -> Plot {
+    let mut reverses: Vec<Option<f64>> = Vec::new();
+    let mut cars: Vec<f64> = Vec::new();
+    for r in rows {
+        if !reverses.contains(&r.reverse_m) {
+            reverses.push(r.reverse_m);
+        }
+        if !cars.contains(&r.cars) {
+            cars.push(r.cars);
+        }
+    }
+    cars.sort_by(f64::total_cmp);
+    let mut series: Vec<Series> = reverses
+        .iter()
+        .map(|&rev| Series {
+            label: match rev {
+                None => "crumple, driving (no crash)".into(),
+                Some(d) => format!("crumple, crashing (reverse {d} m between impacts)"),
+            },
+            points: rows
+                .iter()
+                .filter(|r| r.reverse_m == rev)
+                .map(|r| {
+                    let per_car = r.damage_bits_per_car_s + r.transform_bits_per_car_s;
+                    (r.cars, (per_car * r.cars).max(1.0))
+                })
+                .collect(),
+            style: Style::Line,
+        })
+        .collect();
+    let first = rows.first();
+    for (label, per_car) in [
+        (
+            "baseline: every control point as f32, 60 Hz",
+            first.map(|r| r.all_points_f32_bits_per_car_s),
+        ),
+        (
+            "baseline: full mesh, 60 Hz",
+            first.map(|r| r.full_mesh_bits_per_car_s),
+        ),
+        (
+            "Rigs of Rods (~100 kbit/s per car)",
+            Some(RIGS_OF_RODS_BITS_PER_CAR_S),
+        ),
+    ] {
+        let Some(per_car) = per_car else { continue };
+        series.push(Series {
+            label: label.into(),
+            points: cars.iter().map(|&n| (n, per_car * n)).collect(),
+            style: Style::Dashed,
+        });
+    }
+    Plot::new(
+        Axes {
+            title: format!("Downstream bits per client per second ({car})"),
+            x_label: "cars in the scene (log)".into(),
+            y_label: "bit/s to one client, damage + transforms (log)".into(),
+            log_x: true,
+            log_y: true,
+        },
+        series,
+    )
+}
+
+/// Writes `dir/bandwidth.svg` ([`plot`]).
+pub fn draw_chart(dir: &std::path::Path, car: &str, rows: &[ChartRow]) -> Result<(), LabError> {
+    chart::xy(&dir.join("bandwidth.svg"), &plot(car, rows))
 }

@@ -25,7 +25,7 @@ use crumple_shared::scenario::{run_crash, CrashConfig, CrashReport};
 use crumple_shared::solver::{MaterialTable, SimParams};
 use serde_json::{json, Value};
 
-use crate::chart::{self, Axes, Legend, Series};
+use crate::chart::{self, Axes, Plot, Series, Style};
 use crate::fit::{self, LineFit};
 use crate::fleet::{self, FleetCar};
 use crate::output::{self, f, round, Csv};
@@ -429,47 +429,19 @@ pub fn run(opts: &RunOptions) -> Result<Value, LabError> {
     table.write(&opts.out, "crush.csv")?;
     consistency.write(&opts.out, "crush_consistency.csv")?;
 
-    // Chart: speed against crush per car (as Campbell), 10..100 km/h; the
-    // target band at 56 km/h as a line.
-    let mut series: Vec<Series> = curves
+    let chart_curves: Vec<ChartCurve> = curves
         .iter()
-        .map(|(c, curve)| Series {
-            label: match curve.fit {
-                Some(l) => format!(
-                    "{}: b0 {:.1}, b1 {:.0}, R² {:.2}",
-                    c.car.name, l.b0, l.b1, l.r2
-                ),
-                None => c.car.name.clone(),
-            },
+        .map(|(c, curve)| ChartCurve {
+            car: c.car.name.clone(),
+            fit: curve.fit.map(|l| (l.b0, l.b1, l.r2)),
             points: curve
                 .runs
                 .iter()
-                .filter(|(v, _)| *v <= 100.0)
-                .map(|(v, r)| (f64::from(r.residual_crush_m), f64::from(*v)))
+                .map(|(v, r)| (f64::from(*v), f64::from(r.residual_crush_m)))
                 .collect(),
-            line: true,
         })
         .collect();
-    series.push(Series {
-        label: "target at 56 km/h: 0.35-0.75 m".into(),
-        points: vec![
-            (f64::from(CRUSH_56_M.0), 56.0),
-            (f64::from(CRUSH_56_M.1), 56.0),
-        ],
-        line: true,
-    });
-    chart::xy_legend(
-        &opts.out.join("crush.svg"),
-        &Axes {
-            title: "Impact speed vs residual crush, rigid wall, one material table".into(),
-            x_label: "residual crush C, m".into(),
-            y_label: "impact speed V, km/h".into(),
-            log_x: false,
-            log_y: false,
-        },
-        &series,
-        Legend::LowerRight,
-    )?;
+    draw_chart(&opts.out, &chart_curves)?;
 
     let summaries: Vec<Value> = curves
         .iter()
@@ -496,4 +468,111 @@ pub fn run(opts: &RunOptions) -> Result<Value, LabError> {
         }
     }
     Ok(out)
+}
+
+/// One car's crush curve as the chart shows it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ChartCurve {
+    /// The car.
+    pub car: String,
+    /// Its Campbell fit `(b0 km/h, b1 km/h per m, R²)`.
+    pub fit: Option<(f64, f64, f64)>,
+    /// `(speed km/h, residual crush m)` per run.
+    pub points: Vec<(f64, f64)>,
+}
+
+/// The curves of a `crush.csv` (columns `car`, `speed_kmh`,
+/// `residual_crush_m`), with the fits of its `summary.json` (`per_car`).
+pub fn chart_curves(t: &output::Table, summary: &Value) -> Result<Vec<ChartCurve>, LabError> {
+    let mut out: Vec<ChartCurve> = Vec::new();
+    for i in 0..t.len() {
+        let car = t.text(i, "car")?;
+        let p = (t.num(i, "speed_kmh")?, t.num(i, "residual_crush_m")?);
+        match out.iter_mut().find(|c| c.car == car) {
+            Some(c) => c.points.push(p),
+            None => {
+                let fit = summary["per_car"]
+                    .as_array()
+                    .and_then(|a| a.iter().find(|c| c["car"] == car))
+                    .and_then(|c| {
+                        Some((
+                            c["b0_kmh"].as_f64()?,
+                            c["b1_kmh_per_m"].as_f64()?,
+                            c["r2"].as_f64()?,
+                        ))
+                    });
+                out.push(ChartCurve {
+                    car: car.into(),
+                    fit,
+                    points: vec![p],
+                });
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// Curves whose crush differs by at most this at every speed are drawn as
+/// one, m (two damage quanta of 2^-10 m: less than a pixel on the chart).
+pub const ALIKE_M: f64 = 0.002;
+
+/// The crush chart: speed against residual crush per car up to 100 km/h
+/// (as Campbell plots it), cars whose curves are alike ([`ALIKE_M`]; the
+/// same body in several Trigger Rally variants) drawn once with their names
+/// joined and the first one's fit, and the target band at 56 km/h.
+pub fn plot(curves: &[ChartCurve]) -> Plot {
+    let series: Vec<Series> = curves
+        .iter()
+        .map(|c| Series {
+            label: match c.fit {
+                Some((b0, b1, r2)) => format!("{}: b0 {b0:.1}, b1 {b1:.0}, R² {r2:.2}", c.car),
+                None => c.car.clone(),
+            },
+            points: c
+                .points
+                .iter()
+                .filter(|(v, _)| *v <= 100.0)
+                .map(|&(v, crush)| (crush, v))
+                .collect(),
+            style: Style::Line,
+        })
+        .collect();
+    let mut series = chart::merge_alike(series, (ALIKE_M, 0.0), |labels| {
+        let names: Vec<&str> = labels
+            .iter()
+            .map(|l| l.split_once(": ").map_or(l.as_str(), |(n, _)| n))
+            .collect();
+        let fit = labels
+            .first()
+            .and_then(|l| l.split_once(": "))
+            .map_or(String::new(), |(_, f)| format!(": {f}"));
+        format!(
+            "{} (within {} mm){fit}",
+            names.join(" ≈ "),
+            ALIKE_M * 1000.0
+        )
+    });
+    series.push(Series {
+        label: format!("target at 56 km/h: {}-{} m", CRUSH_56_M.0, CRUSH_56_M.1),
+        points: vec![
+            (f64::from(CRUSH_56_M.0), 56.0),
+            (f64::from(CRUSH_56_M.1), 56.0),
+        ],
+        style: Style::Dashed,
+    });
+    Plot::new(
+        Axes {
+            title: "Impact speed vs residual crush, rigid wall, one material table".into(),
+            x_label: "residual crush C, m".into(),
+            y_label: "impact speed V, km/h".into(),
+            log_x: false,
+            log_y: false,
+        },
+        series,
+    )
+}
+
+/// Writes `dir/crush.svg` ([`plot`]).
+pub fn draw_chart(dir: &std::path::Path, curves: &[ChartCurve]) -> Result<(), LabError> {
+    chart::xy(&dir.join("crush.svg"), &plot(curves))
 }

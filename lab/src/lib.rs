@@ -20,7 +20,8 @@
 //! - [`lod`]: per car and error budget, the cheapest N and substeps;
 //! - [`export`]: every car as glTF binary before and after a crash, with
 //!   the displacement heat map;
-//! - [`report`]: docs/RESULTS.md from the summaries.
+//! - [`report`]: docs/RESULTS.md from the summaries;
+//! - [`charts`]: every chart redrawn from the saved CSV tables.
 //!
 //! - [`bandwidth`]: the replication protocol's downstream bits per client
 //!   against cars and crash rate, with the naive baselines;
@@ -35,6 +36,7 @@
 pub mod bandwidth;
 pub mod car;
 pub mod chart;
+pub mod charts;
 pub mod crush;
 pub mod crush_search;
 pub mod error;

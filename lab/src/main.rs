@@ -7,8 +7,8 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 use crumple_lab::{
-    bandwidth, crush, crush_search, export, lod, report, scaling, scenes, stability, tradeoff,
-    LabError, RunOptions,
+    bandwidth, charts, crush, crush_search, export, lod, report, scaling, scenes, stability,
+    tradeoff, LabError, RunOptions,
 };
 use crumple_shared::asset::{Axis, Overrides};
 
@@ -99,6 +99,16 @@ enum Experiment {
         #[arg(long)]
         out: PathBuf,
     },
+    /// Redraws every chart from the CSV tables in FROM/<experiment>/ (runs
+    /// nothing).
+    Charts {
+        /// The docs folder the experiments wrote.
+        #[arg(long)]
+        from: PathBuf,
+        /// Where the SVGs go (default: FROM).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
 }
 
 fn options(c: &Common) -> RunOptions {
@@ -153,6 +163,7 @@ fn run(cli: Cli) -> Result<serde_json::Value, LabError> {
         }
         Experiment::All(c) => report::all(&options(c)),
         Experiment::Report { out } => report::write(out),
+        Experiment::Charts { from, out } => charts::redraw(from, out.as_ref().unwrap_or(from)),
     }
 }
 

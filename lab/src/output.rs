@@ -75,3 +75,115 @@ pub fn round(x: f64, digits: i32) -> serde_json::Value {
     let m = 10f64.powi(digits);
     serde_json::json!((x * m).round() / m)
 }
+
+/// A CSV table read back from a file the lab wrote ([`Csv`]): fields by
+/// column name, so files written before a column was added still read.
+#[derive(Clone, Debug)]
+pub struct Table {
+    path: PathBuf,
+    header: Vec<String>,
+    rows: Vec<Vec<String>>,
+}
+
+impl Table {
+    /// Reads `path` (first line the header; quoted fields as [`Csv`] writes them).
+    pub fn read(path: &Path) -> Result<Self, LabError> {
+        let text = std::fs::read_to_string(path).map_err(LabError::io(path))?;
+        let mut lines = text.lines().filter(|l| !l.trim().is_empty());
+        let header = lines.next().map(split_csv).unwrap_or_default();
+        Ok(Self {
+            path: path.to_path_buf(),
+            header,
+            rows: lines.map(split_csv).collect(),
+        })
+    }
+
+    /// Row count.
+    pub fn len(&self) -> usize {
+        self.rows.len()
+    }
+
+    /// Whether the table has no rows.
+    pub fn is_empty(&self) -> bool {
+        self.rows.is_empty()
+    }
+
+    fn column(&self, name: &str) -> Result<usize, LabError> {
+        self.header
+            .iter()
+            .position(|h| h == name)
+            .ok_or_else(|| LabError::Frame {
+                path: self.path.clone(),
+                reason: format!("no column {name}"),
+            })
+    }
+
+    /// Field `name` of row `row` as text.
+    pub fn text(&self, row: usize, name: &str) -> Result<&str, LabError> {
+        let c = self.column(name)?;
+        self.rows
+            .get(row)
+            .and_then(|r| r.get(c))
+            .map(String::as_str)
+            .ok_or_else(|| LabError::Frame {
+                path: self.path.clone(),
+                reason: format!("row {} has no {name}", row + 1),
+            })
+    }
+
+    /// Field `name` of row `row` as a number (`inf`, `NaN` as Rust writes them).
+    pub fn num(&self, row: usize, name: &str) -> Result<f64, LabError> {
+        let t = self.text(row, name)?;
+        t.parse().map_err(|_| LabError::Frame {
+            path: self.path.clone(),
+            reason: format!("row {}: {name} = {t:?} is not a number", row + 1),
+        })
+    }
+
+    /// Field `name` of row `row` as a flag (`true`/`false`).
+    pub fn flag(&self, row: usize, name: &str) -> Result<bool, LabError> {
+        Ok(self.text(row, name)? == "true")
+    }
+}
+
+fn split_csv(line: &str) -> Vec<String> {
+    let mut out = Vec::new();
+    let mut field = String::new();
+    let mut quoted = false;
+    let mut chars = line.chars().peekable();
+    while let Some(c) = chars.next() {
+        match (c, quoted) {
+            ('"', true) if chars.peek() == Some(&'"') => {
+                field.push('"');
+                chars.next();
+            }
+            ('"', _) => quoted = !quoted,
+            (',', false) => out.push(std::mem::take(&mut field)),
+            (c, _) => field.push(c),
+        }
+    }
+    out.push(field);
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn csv_round_trip() {
+        let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));
+        let mut c = Csv::new(&["car", "x"]);
+        c.row(&["a, \"b\"".into(), f(1.5)]);
+        c.row(&["plain".into(), "inf".into()]);
+        let p = c
+            .write(dir.path(), "t.csv")
+            .unwrap_or_else(|e| panic!("{e}"));
+        let t = Table::read(&p).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(t.len(), 2);
+        assert_eq!(t.text(0, "car").ok(), Some("a, \"b\""));
+        assert_eq!(t.num(0, "x").ok(), Some(1.5));
+        assert_eq!(t.num(1, "x").ok(), Some(f64::INFINITY));
+        assert!(t.num(0, "y").is_err());
+    }
+}

@@ -31,8 +31,8 @@ use crumple_shared::world::{CarId, CarModel, Obstacle, Spawn, World, WorldParams
 use glam::Vec3;
 use serde_json::{json, Value};
 
-use crate::chart::{self, Axes, Series};
-use crate::output::{self, f, round, Csv};
+use crate::chart::{self, Axes, Plot, Series, Style};
+use crate::output::{self, f, round, Csv, Table};
 use crate::timing::best_of;
 use crate::{car, progress, LabError, RunOptions};
 
@@ -321,66 +321,19 @@ pub fn run(opts: &RunOptions) -> Result<Value, LabError> {
     pb.finish_and_clear();
     scsv.write(&opts.out, "scaling_skin.csv")?;
 
-    chart::xy(
-        &opts.out.join("scaling_world.svg"),
-        &Axes {
-            title: format!(
-                "World tick cost per car ({}, N = 60, XPBD 4 substeps)",
-                car.name
-            ),
-            x_label: "cars in the world".into(),
-            y_label: "µs per car per tick".into(),
-            log_x: true,
-            log_y: true,
-        },
-        &[
-            Series {
-                label: "crashing into walls".into(),
-                points: world_rows.iter().map(|r| (r.0 as f64, r.1)).collect(),
-                line: true,
-            },
-            Series {
-                label: "asleep".into(),
-                points: world_rows.iter().map(|r| (r.0 as f64, r.2)).collect(),
-                line: true,
-            },
-        ],
-    )?;
-    let pts = |g: fn(&SkinRow) -> f64| -> Vec<(f64, f64)> {
-        skin_rows
+    draw_charts(
+        &opts.out,
+        &car.name,
+        &world_rows,
+        &skin_rows
             .iter()
-            .map(|r| (r.vertices as f64, g(r)))
-            .collect()
-    };
-    chart::xy(
-        &opts.out.join("scaling_skin.svg"),
-        &Axes {
-            title: format!(
-                "Skinning cost vs vertices ({} subdivided, 60 points, k = 8)",
-                car.name
-            ),
-            x_label: "render vertices".into(),
-            y_label: "ms".into(),
-            log_x: true,
-            log_y: true,
-        },
-        &[
-            Series {
-                label: "full rebuild (positions)".into(),
-                points: pts(|r| r.full_ms),
-                line: true,
-            },
-            Series {
-                label: "incremental, 3-point dent".into(),
-                points: pts(|r| r.incremental_ms),
-                line: true,
-            },
-            Series {
-                label: "memcpy of the kernel's bytes".into(),
-                points: pts(|r| r.copy_ms),
-                line: true,
-            },
-        ],
+            .map(|r| SkinPoint {
+                vertices: r.vertices as f64,
+                full_ms: r.full_ms,
+                incremental_ms: r.incremental_ms,
+                copy_ms: r.copy_ms,
+            })
+            .collect::<Vec<_>>(),
     )?;
 
     let (n_max, crash_max, sleep_max) = world_rows
@@ -430,4 +383,112 @@ pub fn run(opts: &RunOptions) -> Result<Value, LabError> {
         "skin_incremental_normals_900k_ms": round(big.incremental_normals_ms, 3),
         "skin_incremental_900k_vertices": big.incremental_vertices,
     }))
+}
+
+/// One skinning size as the chart shows it (a row of `scaling_skin.csv`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SkinPoint {
+    /// Render vertices.
+    pub vertices: f64,
+    /// Full rebuild, ms.
+    pub full_ms: f64,
+    /// Incremental rebuild after a 3-point dent, ms.
+    pub incremental_ms: f64,
+    /// Warm copy of the kernel's bytes, ms.
+    pub copy_ms: f64,
+}
+
+/// The rows of a `scaling_world.csv`: `(cars, crashing µs, sleeping µs)`.
+pub fn world_rows(t: &Table) -> Result<Vec<(usize, f64, f64)>, LabError> {
+    (0..t.len())
+        .map(|i| {
+            Ok((
+                t.num(i, "cars")? as usize,
+                t.num(i, "crashing_us_per_car_tick")?,
+                t.num(i, "sleeping_us_per_car_tick")?,
+            ))
+        })
+        .collect()
+}
+
+/// The rows of a `scaling_skin.csv`.
+pub fn skin_points(t: &Table) -> Result<Vec<SkinPoint>, LabError> {
+    (0..t.len())
+        .map(|i| {
+            Ok(SkinPoint {
+                vertices: t.num(i, "vertices")?,
+                full_ms: t.num(i, "full_ms")?,
+                incremental_ms: t.num(i, "incremental_ms")?,
+                copy_ms: t.num(i, "copy_same_bytes_ms")?,
+            })
+        })
+        .collect()
+}
+
+/// The world chart: µs per car per tick against cars, crashing and asleep.
+pub fn world_plot(car: &str, rows: &[(usize, f64, f64)]) -> Plot {
+    Plot::new(
+        Axes {
+            title: format!("World tick cost per car ({car}, N = 60, XPBD 4 substeps)"),
+            x_label: "cars in the world (log)".into(),
+            y_label: "world step per car per tick, µs (log)".into(),
+            log_x: true,
+            log_y: true,
+        },
+        vec![
+            Series {
+                label: "crashing into walls".into(),
+                points: rows.iter().map(|r| (r.0 as f64, r.1)).collect(),
+                style: Style::Line,
+            },
+            Series {
+                label: "asleep".into(),
+                points: rows.iter().map(|r| (r.0 as f64, r.2)).collect(),
+                style: Style::Line,
+            },
+        ],
+    )
+}
+
+/// The skinning chart: ms per rebuild against render vertices, with the
+/// copy of the same bytes as the memory-bandwidth floor.
+pub fn skin_plot(car: &str, rows: &[SkinPoint]) -> Plot {
+    let pts = |g: fn(&SkinPoint) -> f64| rows.iter().map(|r| (r.vertices, g(r))).collect();
+    Plot::new(
+        Axes {
+            title: format!("Skinning cost vs vertices ({car} subdivided, 60 points, k = 8)"),
+            x_label: "render vertices (log)".into(),
+            y_label: "time per rebuild, ms (log)".into(),
+            log_x: true,
+            log_y: true,
+        },
+        vec![
+            Series {
+                label: "full rebuild (positions)".into(),
+                points: pts(|r| r.full_ms),
+                style: Style::Line,
+            },
+            Series {
+                label: "incremental, 3-point dent".into(),
+                points: pts(|r| r.incremental_ms),
+                style: Style::Line,
+            },
+            Series {
+                label: "memcpy of the kernel's bytes (bandwidth floor)".into(),
+                points: pts(|r| r.copy_ms),
+                style: Style::Dashed,
+            },
+        ],
+    )
+}
+
+/// Writes `dir/scaling_world.svg` and `dir/scaling_skin.svg`.
+pub fn draw_charts(
+    dir: &std::path::Path,
+    car: &str,
+    world: &[(usize, f64, f64)],
+    skin: &[SkinPoint],
+) -> Result<(), LabError> {
+    chart::xy(&dir.join("scaling_world.svg"), &world_plot(car, world))?;
+    chart::xy(&dir.join("scaling_skin.svg"), &skin_plot(car, skin))
 }

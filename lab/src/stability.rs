@@ -23,7 +23,7 @@ use serde_json::{json, Value};
 
 use crate::chart;
 use crate::mass_spring::{Integrator, MassSpring, Outcome};
-use crate::output::{self, f, round, Csv};
+use crate::output::{self, f, round, Csv, Table};
 use crate::{car, progress, scene, LabError, RunOptions};
 
 /// The methods compared.
@@ -194,9 +194,9 @@ pub fn run(opts: &RunOptions) -> Result<Value, LabError> {
             m
         })
         .collect();
+    let mut chart_cells = Vec::new();
     for method in METHODS {
         let mut cells = vec![vec![0usize; dts.len()]; rows.len()];
-        let mut notes = vec![vec![String::new(); dts.len()]; rows.len()];
         let mut first_fail_omega_dt = f64::INFINITY;
         for (r, &(scale, speed)) in rows.iter().enumerate() {
             let model = scene::model(
@@ -225,7 +225,14 @@ pub fn run(opts: &RunOptions) -> Result<Value, LabError> {
                 };
                 let wdt = omega * f64::from(dt);
                 cells[r][c] = outcome.class;
-                notes[r][c] = format!("ωdt {wdt:.2}");
+                chart_cells.push(ChartCell {
+                    method: method.key().into(),
+                    stiffness_scale: f64::from(scale),
+                    speed_kmh: f64::from(speed),
+                    dt_s: f64::from(dt),
+                    omega_dt: wdt,
+                    class: outcome.class,
+                });
                 if outcome.class != 0 {
                     first_fail_omega_dt = first_fail_omega_dt.min(wdt);
                     if matches!(method, Method::Pbd | Method::Xpbd) {
@@ -286,26 +293,10 @@ pub fn run(opts: &RunOptions) -> Result<Value, LabError> {
                 Value::Null
             },
         );
-        let row_labels: Vec<String> = rows
-            .iter()
-            .map(|(s, v)| format!("stiffness x{s}, {v} km/h"))
-            .collect();
-        let col_labels: Vec<String> = dts.iter().map(|&d| format!("dt {}", dt_label(d))).collect();
-        chart::heat_map(
-            &opts.out.join(format!("stability_{}.svg", method.key())),
-            &format!(
-                "Stability: {} ({})",
-                method.key().replace('_', " "),
-                car.name
-            ),
-            &col_labels,
-            &row_labels,
-            &cells,
-            &notes,
-        )?;
     }
     pb.finish_and_clear();
     csv.write(&opts.out, "stability.csv")?;
+    draw_charts(&opts.out, &car.name, &chart_cells)?;
     Ok(json!({
         "experiment": "stability",
         "mesh": car.name,
@@ -318,4 +309,93 @@ pub fn run(opts: &RunOptions) -> Result<Value, LabError> {
         "smallest_failing_omega_dt": omega_dt_fail,
         "failures_pbd_xpbd": failures_ours,
     }))
+}
+
+/// One run as the heat maps show it (a row of `stability.csv`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct ChartCell {
+    /// Method key (`explicit_euler`, `symplectic_euler`, `pbd`, `xpbd`).
+    pub method: String,
+    /// Stiffness scale.
+    pub stiffness_scale: f64,
+    /// Impact speed, km/h.
+    pub speed_kmh: f64,
+    /// Tick, s.
+    pub dt_s: f64,
+    /// Highest stiffness frequency times dt.
+    pub omega_dt: f64,
+    /// Outcome, an index into [`chart::CLASSES`].
+    pub class: usize,
+}
+
+/// The rows of a `stability.csv` (an unknown outcome is "not run").
+pub fn chart_cells(t: &Table) -> Result<Vec<ChartCell>, LabError> {
+    (0..t.len())
+        .map(|i| {
+            let outcome = t.text(i, "outcome")?;
+            Ok(ChartCell {
+                method: t.text(i, "method")?.into(),
+                stiffness_scale: t.num(i, "stiffness_scale")?,
+                speed_kmh: t.num(i, "speed_kmh")?,
+                dt_s: t.num(i, "dt_s")?,
+                omega_dt: t.num(i, "omega_dt")?,
+                class: chart::CLASSES
+                    .iter()
+                    .position(|(name, _)| *name == outcome)
+                    .unwrap_or(chart::CLASSES.len() - 1),
+            })
+        })
+        .collect()
+}
+
+/// Writes `dir/stability_<method>.svg` per method of `cells`: rows are
+/// (stiffness, speed) cases, columns ticks, in the order first seen.
+pub fn draw_charts(dir: &std::path::Path, car: &str, cells: &[ChartCell]) -> Result<(), LabError> {
+    let mut methods: Vec<&str> = Vec::new();
+    let mut cases: Vec<(f64, f64)> = Vec::new();
+    let mut dts: Vec<f64> = Vec::new();
+    for c in cells {
+        if !methods.contains(&c.method.as_str()) {
+            methods.push(&c.method);
+        }
+        if !cases.contains(&(c.stiffness_scale, c.speed_kmh)) {
+            cases.push((c.stiffness_scale, c.speed_kmh));
+        }
+        if !dts.iter().any(|d| (d - c.dt_s).abs() <= 1e-9) {
+            dts.push(c.dt_s);
+        }
+    }
+    let row_labels: Vec<String> = cases
+        .iter()
+        .map(|(s, v)| format!("stiffness x{s}, {v} km/h"))
+        .collect();
+    let col_labels: Vec<String> = dts
+        .iter()
+        .map(|&d| format!("dt {}", dt_label(d as f32)))
+        .collect();
+    for method in methods {
+        let mut grid = vec![vec![chart::CLASSES.len() - 1; dts.len()]; cases.len()];
+        let mut notes = vec![vec![String::new(); dts.len()]; cases.len()];
+        for c in cells.iter().filter(|c| c.method == method) {
+            let r = cases
+                .iter()
+                .position(|k| *k == (c.stiffness_scale, c.speed_kmh));
+            let col = dts.iter().position(|d| (d - c.dt_s).abs() <= 1e-9);
+            if let (Some(r), Some(col)) = (r, col) {
+                grid[r][col] = c.class;
+                notes[r][col] = format!("ωdt {:.2}", c.omega_dt);
+            }
+        }
+        chart::heat_map(
+            &dir.join(format!("stability_{method}.svg")),
+            &format!("Stability: {} ({car})", method.replace('_', " ")),
+            "tick dt, s; in each cell ωdt: the stiffest mode's frequency ω times dt",
+            "case: stiffness scale, impact speed",
+            &col_labels,
+            &row_labels,
+            &grid,
+            &notes,
+        )?;
+    }
+    Ok(())
 }

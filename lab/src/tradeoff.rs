@@ -35,8 +35,8 @@ use crumple_shared::solver::{SimParams, SolverKind};
 use glam::Vec3;
 use serde_json::{json, Value};
 
-use crate::chart::{self, Axes, Legend, Series};
-use crate::output::{self, f, round, Csv};
+use crate::chart::{self, Axes, Mark, Plot, RefLine, Series, Style};
+use crate::output::{self, f, round, Csv, Table};
 use crate::timing::best_of;
 use crate::{fleet, progress, scene, LabError, RunOptions};
 
@@ -636,59 +636,29 @@ pub fn run(opts: &RunOptions) -> Result<Value, LabError> {
         .find(|p| p.is_default())
         .ok_or_else(|| LabError::Empty("no default configuration in the sweep".into()))?;
 
-    // Chart: one colour per N, the front as a line, the default marked, the
-    // error budget as a horizontal line.
-    let (c_lo, c_hi) = points.iter().fold((f64::INFINITY, 0.0f64), |(lo, hi), p| {
-        (lo.min(p.cost_us()), hi.max(p.cost_us()))
-    });
-    let mut series: Vec<Series> = sw
-        .ns
+    let rows: Vec<ChartRow> = points
         .iter()
-        .map(|&n| Series {
-            label: format!("N = {n}"),
-            points: points
-                .iter()
-                .filter(|p| p.sim.n == n)
-                .map(|p| (p.cost_us(), p.rms_mm.max(1e-3)))
-                .collect(),
-            line: false,
+        .enumerate()
+        .map(|(i, p)| ChartRow {
+            n: p.sim.n,
+            solver: solver_name(p.sim.solver).into(),
+            substeps: p.sim.substeps,
+            alpha: f64::from(p.skin.alpha),
+            k: p.skin.k,
+            cost_us: p.cost_us(),
+            rms_mm: p.rms_mm,
+            pareto: front.contains(&i),
+            default: p.is_default(),
         })
         .collect();
-    series.push(Series {
-        label: "Pareto front".into(),
-        points: front
-            .iter()
-            .map(|&i| (points[i].cost_us(), points[i].rms_mm.max(1e-3)))
-            .collect(),
-        line: true,
-    });
-    series.push(Series {
-        label: format!("error budget {ERROR_BUDGET_MM} mm"),
-        points: vec![(c_lo, ERROR_BUDGET_MM), (c_hi, ERROR_BUDGET_MM)],
-        line: true,
-    });
-    series.push(Series {
-        label: format!(
-            "default: N = 60, XPBD, 4 substeps, alpha 4, k 8 ({:.1} mm)",
-            default.rms_mm
-        ),
-        points: vec![(default.cost_us(), default.rms_mm.max(1e-3))],
-        line: true,
-    });
-    chart::xy_legend(
-        &opts.out.join("tradeoff.svg"),
-        &Axes {
-            title: format!(
-                "Skinned error vs cost ({}, wall + pole at 50 km/h; reference N = {}, {} substeps)",
-                fc.car.name, sw.reference.n, sw.reference.substeps
-            ),
-            x_label: "cost per car per tick, µs (simulation + skin rebuilds)".into(),
-            y_label: "RMS vertex error vs reference (same skin), mm".into(),
-            log_x: true,
-            log_y: true,
+    draw_chart(
+        &opts.out,
+        &ChartInfo {
+            car: fc.car.name.clone(),
+            reference_n: sw.reference.n,
+            reference_substeps: sw.reference.substeps,
         },
-        &series,
-        Legend::UpperRight,
+        &rows,
     )?;
 
     let within = |budget: f64| {
@@ -765,6 +735,138 @@ pub fn run(opts: &RunOptions) -> Result<Value, LabError> {
         "within_1_5x_floor_at_every_n": within_floor,
         "pareto_front": front.iter().map(|&i| points[i].describe()).collect::<Vec<_>>(),
     }))
+}
+
+/// One configuration as the chart shows it (a row of `tradeoff.csv`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct ChartRow {
+    /// Control points.
+    pub n: u32,
+    /// Solver name.
+    pub solver: String,
+    /// Substeps per tick (the floor).
+    pub substeps: u32,
+    /// Skin falloff power.
+    pub alpha: f64,
+    /// Skin influences per vertex (0: dense).
+    pub k: u16,
+    /// Cost per car per tick, µs.
+    pub cost_us: f64,
+    /// Skinned RMS error, mm.
+    pub rms_mm: f64,
+    /// On the Pareto front.
+    pub pareto: bool,
+    /// The default configuration.
+    pub default: bool,
+}
+
+/// What the chart's title says about the run.
+#[derive(Clone, Debug)]
+pub struct ChartInfo {
+    /// The car's name.
+    pub car: String,
+    /// The reference's control points.
+    pub reference_n: u32,
+    /// The reference's substeps.
+    pub reference_substeps: u32,
+}
+
+impl ChartInfo {
+    /// From the experiment's `summary.json`.
+    pub fn from_summary(s: &Value) -> Self {
+        Self {
+            car: s["mesh"].as_str().unwrap_or("?").into(),
+            reference_n: s["reference"]["control_points"].as_u64().unwrap_or(0) as u32,
+            reference_substeps: s["reference"]["substeps"].as_u64().unwrap_or(0) as u32,
+        }
+    }
+}
+
+/// The rows of a `tradeoff.csv`.
+pub fn chart_rows(t: &Table) -> Result<Vec<ChartRow>, LabError> {
+    (0..t.len())
+        .map(|i| {
+            Ok(ChartRow {
+                n: t.num(i, "control_points")? as u32,
+                solver: t.text(i, "solver")?.into(),
+                substeps: t.num(i, "substeps")? as u32,
+                alpha: t.num(i, "alpha")?,
+                k: t.num(i, "k")? as u16,
+                cost_us: t.num(i, "cost_us")?,
+                rms_mm: t.num(i, "rms_mm")?,
+                pareto: t.flag(i, "pareto")?,
+                default: t.flag(i, "default")?,
+            })
+        })
+        .collect()
+}
+
+/// The chart of `rows` (what `dir/tradeoff.svg` holds): one colour per N,
+/// the Pareto front as a line, the default configuration as a diamond,
+/// the error budget ([`ERROR_BUDGET_MM`]) as a dashed line.
+pub fn plot(info: &ChartInfo, rows: &[ChartRow]) -> Plot {
+    let mut ns: Vec<u32> = rows.iter().map(|r| r.n).collect();
+    ns.sort_unstable();
+    ns.dedup();
+    let at = |r: &ChartRow| (r.cost_us, r.rms_mm.max(1e-3));
+    let mut series: Vec<Series> = ns
+        .iter()
+        .map(|&n| Series {
+            label: format!("N = {n}"),
+            points: rows.iter().filter(|r| r.n == n).map(at).collect(),
+            style: Style::Markers,
+        })
+        .collect();
+    let mut front: Vec<&ChartRow> = rows.iter().filter(|r| r.pareto).collect();
+    front.sort_by(|a, b| a.cost_us.total_cmp(&b.cost_us));
+    series.push(Series {
+        label: "Pareto front (nothing both cheaper and more accurate)".into(),
+        points: front.into_iter().map(at).collect(),
+        style: Style::Line,
+    });
+    let mut plot = Plot::new(
+        Axes {
+            title: format!(
+                "Skinned error vs cost ({}, wall + pole at 50 km/h; reference N = {}, {} substeps)",
+                info.car, info.reference_n, info.reference_substeps
+            ),
+            x_label: "cost per car per tick, µs (simulation + skin rebuilds, log)".into(),
+            y_label: "RMS vertex error vs reference, mm (log)".into(),
+            log_x: true,
+            log_y: true,
+        },
+        series,
+    );
+    plot.ref_lines.push(RefLine {
+        label: format!("error budget {ERROR_BUDGET_MM} mm"),
+        y: ERROR_BUDGET_MM,
+    });
+    if let Some(d) = rows.iter().find(|r| r.default) {
+        plot.marks.push(Mark {
+            tag: format!("default ({:.0} mm)", d.rms_mm),
+            label: format!(
+                "default: N = {}, {}, {} substeps, alpha {}, k {}: {:.1} mm at {} µs",
+                d.n,
+                d.solver.to_uppercase(),
+                d.substeps,
+                d.alpha,
+                d.k,
+                d.rms_mm,
+                chart::format_tick(d.cost_us)
+            ),
+            point: at(d),
+        });
+    }
+    plot
+}
+
+/// Writes `dir/tradeoff.svg` ([`plot`]).
+pub fn draw_chart(
+    dir: &std::path::Path,
+    info: &ChartInfo,
+    rows: &[ChartRow],
+) -> Result<(), LabError> {
+    chart::xy(&dir.join("tradeoff.svg"), &plot(info, rows))
 }
 
 /// Indices of the Pareto-optimal points (no other point is both cheaper and
