@@ -964,7 +964,7 @@ pub fn heat_map(
         text(title, 20, 10, 20)?;
         let (left, top) = (190i32, 84i32);
         text(col_title, left, top - 46, 15)?;
-        text(row_title, 10, top - 22, 15)?;
+        text(row_title, 10, top - 46, 13)?;
         let cw = ((w as i32 - left - 20) / col_labels.len().max(1) as i32).max(10);
         let ch = 34i32;
         for (c, l) in col_labels.iter().enumerate() {

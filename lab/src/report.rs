@@ -98,6 +98,92 @@ fn row(md: &mut String, cells: &[String]) {
     let _ = writeln!(md, "| {} |", cells.join(" | "));
 }
 
+/// The reading guide printed under a chart: what the axes are, what is
+/// good, where the default is (figures from the experiment's summary `s`).
+pub fn guide(chart: &str, s: &Value) -> String {
+    let v = |k: &str| show(get(s, k));
+    let fixed = |k: &str, digits: usize| {
+        get(s, k)
+            .as_f64()
+            .map_or_else(|| "—".to_string(), |x| format!("{x:.digits$}"))
+    };
+    match chart {
+        "tradeoff" => {
+            let cheapest = get(s, "cheapest_within_budget");
+            let within = if cheapest.is_null() {
+                "no configuration of the sweep is under it yet".to_string()
+            } else {
+                format!(
+                    "the cheapest configuration under it is N = {}, {} substeps ({:.1} mm, {:.0} µs)",
+                    show(&cheapest["control_points"]),
+                    show(&cheapest["substeps"]),
+                    cheapest["rms_mm"].as_f64().unwrap_or(f64::NAN),
+                    cheapest["cost_us"].as_f64().unwrap_or(f64::NAN)
+                )
+            };
+            format!(
+                "*Reading the chart.* Each dot is one configuration (colour: control points N; \
+                 solver, substeps and skin settings vary within a colour). x: what it costs per \
+                 car per tick, simulation plus skin rebuilds, µs (log); y: the RMS distance of its \
+                 skinned mesh from the converged reference's, mm (log). Lower is more accurate, \
+                 left is cheaper: the purple line (the Pareto front) joins the configurations \
+                 that nothing beats on both. The red dashed line is the error budget, {} mm \
+                 (`tradeoff::ERROR_BUDGET_MM`): a configuration below it is good enough; {within}. \
+                 The yellow diamond is the default the server runs (N = 60, XPBD, 4 substeps, \
+                 alpha 4, k 8): {} mm at {} µs.",
+                get(s, "error_budget_mm")
+                    .as_f64()
+                    .map_or_else(|| "—".into(), crate::chart::format_tick),
+                fixed("default_rms_mm", 1),
+                fixed("default_cost_us", 0)
+            )
+        }
+        "stability" => "*Reading the charts.* One heat map per method. Rows: the cases \
+             (every material's stiffness scaled, and the impact speed); columns: the tick dt, \
+             from 1/2000 s to 1/15 s. Green: the run stayed finite, within its deviation \
+             bound and gained at most 10 % energy; orange, purple, red: it failed (energy, \
+             deviation, NaN/Inf). Each cell also gives ωdt, the stiffest mode's frequency \
+             times dt. A method is fit for the server when the dt 1/60 column (its tick) \
+             and everything left of it are green in every row."
+            .into(),
+        "crush" => "*Reading the chart.* One line per car: x the residual (permanent) crush C \
+             after hitting the rigid wall, m; y the impact speed V, km/h, from 5 to 100 km/h \
+             (axes as in Campbell's plots, where a straight line is `V = b0 + b1 C`: b0 the \
+             speed that leaves no crush, b1 the slope, a stiffness, given per car in the legend). Cars \
+             whose curves are within 2 mm of each other at every speed (the same body in \
+             several Trigger Rally variants) are one line. Good: every line rises steadily and \
+             crosses the dashed 56 km/h segment, the target of 0.35-0.75 m. The default car \
+             is the first line."
+            .into(),
+        "bandwidth" => "*Reading the chart.* x: cars in the scene (log); y: bits per second \
+             sent to one client, damage plus transforms, for all cars together (log). Solid \
+             lines: crumple's protocol, driving without crashing, and crashing (backing off the \
+             given metres between impacts); dashed lines: what sending every control point \
+             as f32, the \
+             full mesh, or Rigs of Rods' node stream at their rates would cost. Lower is \
+             better; the vertical distance to a dashed line is the saving (one decade a \
+             factor of 10)."
+            .into(),
+        "scaling_world" => format!(
+            "*Reading the chart.* x: cars in one world (log); y: the world step's wall time \
+             per car per tick, µs (log), crashing into walls and asleep. A flat line means \
+             the cost grows in proportion to the cars; lower is better. At 60 Hz one core has \
+             16,667 µs per tick: at the largest scene that is {} crashing cars per core, and \
+             a sleeping car costs {} of a crashing one.",
+            v("crashing_cars_per_core_60hz"),
+            v("sleeping_to_crashing_cost_ratio")
+        ),
+        "scaling_skin" => "*Reading the chart.* x: vertices of the render mesh (log); y: time \
+             per skin rebuild, ms (log): the full rebuild, the incremental one after a \
+             3-point dent (only the vertices those points influence), and, dashed, a warm \
+             copy of the bytes the full kernel reads and writes: the memory-bandwidth floor. \
+             Lower is better; a full rebuild near the dashed line is limited by memory, not \
+             arithmetic."
+            .into(),
+        _ => String::new(),
+    }
+}
+
 /// Writes `out/RESULTS.md` from the summaries found under `out`.
 pub fn write(out: &Path) -> Result<Value, LabError> {
     let (cpus, model) = machine();
@@ -287,6 +373,7 @@ pub fn write(out: &Path) -> Result<Value, LabError> {
                 for m in ["explicit_euler", "symplectic_euler", "pbd", "xpbd"] {
                     let _ = writeln!(md, "\n![{m}]({dir}/stability_{m}.svg)");
                 }
+                let _ = writeln!(md, "\n{}", guide("stability", &s));
             }
             Some("crush") if s["per_car"].is_array() => {
                 let _ = writeln!(
@@ -348,7 +435,7 @@ pub fn write(out: &Path) -> Result<Value, LabError> {
                         ],
                     );
                 }
-                let _ = writeln!(md, "\n![crush]({dir}/crush.svg)");
+                let _ = writeln!(md, "\n![crush]({dir}/crush.svg)\n\n{}", guide("crush", &s));
             }
             Some("scenes") => {
                 let _ = writeln!(
@@ -446,7 +533,7 @@ pub fn write(out: &Path) -> Result<Value, LabError> {
                         ],
                     );
                 }
-                let _ = writeln!(md, "\n![crush]({dir}/crush.svg)");
+                let _ = writeln!(md, "\n![crush]({dir}/crush.svg)\n\n{}", guide("crush", &s));
             }
             Some("tradeoff") => {
                 let _ = writeln!(
@@ -477,14 +564,22 @@ pub fn write(out: &Path) -> Result<Value, LabError> {
                         .map(|k| show(&p[k])),
                     );
                 }
-                let _ = writeln!(md, "\n![tradeoff]({dir}/tradeoff.svg)");
+                let _ = writeln!(
+                    md,
+                    "\n![tradeoff]({dir}/tradeoff.svg)\n\n{}",
+                    guide("tradeoff", &s)
+                );
             }
             Some("bandwidth") => {
                 let _ = writeln!(md, "\nPer run (bits per car per second, one receiver; reverse: metres backed off between impacts, none = driving without crashing):\n\n| cars | reverse m | impacts/car/s | damage | transforms | keyframes |\n|---|---|---|---|---|---|");
                 for p in s["runs"].as_array().cloned().unwrap_or_default() {
                     row(&mut md, &bandwidth::RUN_COLUMNS.map(|k| show(&p[k])));
                 }
-                let _ = writeln!(md, "\n![bandwidth]({dir}/bandwidth.svg)");
+                let _ = writeln!(
+                    md,
+                    "\n![bandwidth]({dir}/bandwidth.svg)\n\n{}",
+                    guide("bandwidth", &s)
+                );
             }
             Some("scaling") => {
                 let _ = writeln!(
@@ -518,7 +613,9 @@ pub fn write(out: &Path) -> Result<Value, LabError> {
                 }
                 let _ = writeln!(
                     md,
-                    "\n![world]({dir}/scaling_world.svg)\n\n![skin]({dir}/scaling_skin.svg)"
+                    "\n![world]({dir}/scaling_world.svg)\n\n{}\n\n![skin]({dir}/scaling_skin.svg)\n\n{}",
+                    guide("scaling_world", &s),
+                    guide("scaling_skin", &s)
                 );
             }
             _ => {}
@@ -528,4 +625,61 @@ pub fn write(out: &Path) -> Result<Value, LabError> {
     let path = out.join("RESULTS.md");
     std::fs::write(&path, md).map_err(LabError::io(&path))?;
     Ok(json!({"results": path.display().to_string(), "sections": figures.len()}))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn guides_say_what_the_axes_are_and_where_the_default_is() {
+        let s = json!({
+            "error_budget_mm": 10.0,
+            "default_rms_mm": 63.268,
+            "default_cost_us": 999.46,
+            "cheapest_within_budget": null,
+        });
+        let g = guide("tradeoff", &s);
+        for part in [
+            "costs per car per tick",
+            "mm (log)",
+            "error budget, 10 mm",
+            "no configuration of the sweep is under it",
+            "63.3 mm at 999 µs",
+        ] {
+            assert!(g.contains(part), "{part:?} not in {g}");
+        }
+        for chart in [
+            "stability",
+            "crush",
+            "bandwidth",
+            "scaling_world",
+            "scaling_skin",
+        ] {
+            assert!(
+                guide(chart, &s).starts_with("*Reading the chart"),
+                "{chart}"
+            );
+        }
+    }
+
+    #[test]
+    fn results_md_has_a_guide_under_each_chart() {
+        let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));
+        let d = dir.path().join("tradeoff");
+        std::fs::create_dir_all(&d).unwrap_or_else(|e| panic!("{e}"));
+        write_summary(
+            &d,
+            &json!({"experiment": "tradeoff", "error_budget_mm": 10.0, "default_rms_mm": 5.0, "default_cost_us": 10.0}),
+        )
+        .unwrap_or_else(|e| panic!("{e}"));
+        write(dir.path()).unwrap_or_else(|e| panic!("{e}"));
+        let md = std::fs::read_to_string(dir.path().join("RESULTS.md"))
+            .unwrap_or_else(|e| panic!("{e}"));
+        let after = md
+            .split("![tradeoff](tradeoff/tradeoff.svg)")
+            .nth(1)
+            .unwrap_or_default();
+        assert!(after.trim_start().starts_with("*Reading the chart.*"));
+    }
 }

@@ -389,8 +389,8 @@ pub fn draw_charts(dir: &std::path::Path, car: &str, cells: &[ChartCell]) -> Res
         chart::heat_map(
             &dir.join(format!("stability_{method}.svg")),
             &format!("Stability: {} ({car})", method.replace('_', " ")),
-            "tick dt, s; in each cell ωdt: the stiffest mode's frequency ω times dt",
-            "case: stiffness scale, impact speed",
+            "columns: tick dt, s; in each cell ωdt, the stiffest mode's frequency ω times dt",
+            "rows: stiffness, speed",
             &col_labels,
             &row_labels,
             &grid,
