@@ -897,3 +897,56 @@ pub fn max_disp(r: &CrashReport) -> f64 {
         .map(|q| f64::from(q.to_metres().length()))
         .fold(0.0, f64::max)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn row(n: u32, cost_us: f64, rms_mm: f64, pareto: bool, default: bool) -> ChartRow {
+        ChartRow {
+            n,
+            solver: "xpbd".into(),
+            substeps: 4,
+            alpha: 4.0,
+            k: 8,
+            cost_us,
+            rms_mm,
+            pareto,
+            default,
+        }
+    }
+
+    #[test]
+    fn chart_marks_the_default_and_the_budget() {
+        let info = ChartInfo {
+            car: "c".into(),
+            reference_n: 250,
+            reference_substeps: 32,
+        };
+        let rows = [
+            row(120, 5000.0, 60.0, true, false),
+            row(12, 100.0, 70.0, true, false),
+            row(60, 1000.0, 63.3, false, true),
+        ];
+        let p = plot(&info, &rows);
+        assert_eq!(p.ref_lines.len(), 1);
+        assert_eq!(p.ref_lines[0].y, ERROR_BUDGET_MM);
+        assert_eq!(p.marks.len(), 1);
+        assert_eq!(p.marks[0].point, (1000.0, 63.3));
+        assert!(p.marks[0]
+            .label
+            .starts_with("default: N = 60, XPBD, 4 substeps"));
+        let front = p
+            .series
+            .iter()
+            .find(|s| s.label.starts_with("Pareto"))
+            .map(|s| s.points.clone());
+        assert_eq!(
+            front,
+            Some(vec![(100.0, 70.0), (5000.0, 60.0)]),
+            "front by cost"
+        );
+        let labels: Vec<&str> = p.series.iter().map(|s| s.label.as_str()).collect();
+        assert_eq!(labels[..3], ["N = 12", "N = 60", "N = 120"]);
+    }
+}
