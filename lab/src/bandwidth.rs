@@ -116,6 +116,9 @@ struct RunFigures {
     converged: bool,
     /// From braking to the client holding the server's damage, s.
     brake_to_converged_s: Option<f64>,
+    /// A client joining at the end: keyframe bytes it was sent, per damaged
+    /// car (`None`: no car was damaged).
+    late_keyframe_bytes_per_damaged_car: Option<f64>,
 }
 
 /// `reverse_m`: `None` drives back and forth without crashing; `Some(d)`
@@ -221,6 +224,25 @@ fn run(
             break;
         }
     }
+    // A late joiner, now: what its keyframes cost per damaged car.
+    let mut late = Link::new(cars + 1, params);
+    let end = warm + ticks + 1200;
+    for tick in end..end + 120 {
+        world.step(&brake);
+        late.exchange(&world, tick * 1000 / 60);
+        if late.converged(&world) {
+            break;
+        }
+    }
+    let damaged = (0..cars)
+        .filter(|&i| {
+            world
+                .damage(CarId(i))
+                .is_ok_and(|d| d.points().iter().any(|p| *p != Default::default()))
+        })
+        .count();
+    let late_keyframe_bytes_per_damaged_car = (damaged > 0 && late.converged(&world))
+        .then(|| late.server.stats().keyframe_bytes as f64 / damaged as f64);
     let per_car_s = |b: u64| b as f64 * 8.0 / f64::from(cars) / seconds;
     Ok(RunFigures {
         cars,
@@ -236,6 +258,7 @@ fn run(
             / seconds,
         converged: link.converged(&world),
         brake_to_converged_s: converge_ticks.map(|t| t as f64 / TICK_HZ),
+        late_keyframe_bytes_per_damaged_car,
     })
 }
 
@@ -325,6 +348,9 @@ pub fn run_experiment(opts: &RunOptions) -> Result<Value, LabError> {
         "impacts_per_crashing_car_s": crashing.map(|r| round(r.impacts_per_car_s, 3)),
         "damage_bits_per_impact": crashing.map(|r| round(r.damage_bits_per_car_s / r.impacts_per_car_s.max(1e-9), 0)),
         "driving_damage_bits_per_car_s": driving.map(|r| round(r.damage_bits_per_car_s, 1)),
+        "late_joiner_keyframe_bytes_per_damaged_car": crashing
+            .and_then(|r| r.late_keyframe_bytes_per_damaged_car)
+            .map(|b| round(b, 0)),
         "transform_bits_per_moving_car_s": driving.map(|r| round(r.transform_bits_per_car_s, 1)),
         "baseline_all_points_f32_bits_per_car_s": all_points_f32,
         "baseline_full_mesh_bits_per_car_s": full_mesh,
