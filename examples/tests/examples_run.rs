@@ -157,7 +157,7 @@ async fn custom_car_client_mesh_equals_the_servers() {
         cars[0]
     );
     for c in cars {
-        assert_eq!(c["asset"], "light-van");
+        assert_eq!(c["asset"], "box-van");
         assert_eq!(c["equal"], true);
         assert_eq!(c["mesh_digest"], c["server_mesh_digest"]);
         assert!(c["vertices"].as_u64().unwrap() > 0);
@@ -165,7 +165,7 @@ async fn custom_car_client_mesh_equals_the_servers() {
     assert!(ran
         .lines
         .iter()
-        .any(|l| l["event"] == "spawned" && l["asset"] == "light-van"));
+        .any(|l| l["event"] == "spawned" && l["asset"] == "box-van"));
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

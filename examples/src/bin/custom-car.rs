@@ -1,6 +1,6 @@
 //! A custom car on a server started in this process: the server runs the
-//! car description (`--car`, default `examples/cars/light-van.car.toml`,
-//! the box van's mesh at 1100 kg) for every slot, its AI driving the other
+//! car description (`--car`, default `cars/box-van/box-van.car.toml`,
+//! a 1900 kg van) for every slot, its AI driving the other
 //! cars for `--seconds`; a client
 //! joins over QUIC on 127.0.0.1, receives the car's mesh (it has no copy of
 //! the asset), drives its own car straight into the arena's wall (full
@@ -11,7 +11,7 @@
 //! every car matches.
 //!
 //! ```text
-//! cargo run -p crumple-examples --bin custom-car -- --car examples/cars/light-van.car.toml
+//! cargo run -p crumple-examples --bin custom-car -- --car cars/box-van/box-van.car.toml
 //! ```
 
 use std::path::PathBuf;
@@ -34,7 +34,7 @@ use crumple_shared::world::CarInput;
 #[derive(Debug, Parser)]
 struct Args {
     /// The car description (or any car file the server takes).
-    #[arg(long, default_value = concat!(env!("CARGO_MANIFEST_DIR"), "/cars/light-van.car.toml"))]
+    #[arg(long, default_value = concat!(env!("CARGO_MANIFEST_DIR"), "/../cars/box-van/box-van.car.toml"))]
     car: PathBuf,
     /// Cars in the arena.
     #[arg(long, default_value_t = 2)]

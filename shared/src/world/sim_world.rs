@@ -27,9 +27,12 @@ pub struct WorldParams {
     pub sim: SimParams,
     /// Gravity, m/s² (downwards).
     pub gravity_m_s2: f32,
-    /// Drive force per rear wheel at full throttle, N.
+    /// Drive force per rear wheel at full throttle for a car of the default
+    /// car's mass ([`crate::mesh::DEFAULT_CAR_MASS_KG`]), N; scaled with
+    /// each car's mass.
     pub engine_force_n: f32,
-    /// Brake impulse scale per wheel at full brake.
+    /// Brake impulse scale per wheel at full brake, for a car of the
+    /// default car's mass; scaled with each car's mass.
     pub brake: f32,
     /// Front-wheel steering angle at full lock, rad.
     pub max_steer_rad: f32,

@@ -98,14 +98,18 @@ impl World {
                 continue;
             }
             let p = &self.params;
+            // Drive and brakes scale with the car's mass: every car
+            // accelerates and stops alike (a 1,900 kg van on the reference
+            // car's force crawled at 0.35 m/s a second).
+            let scale = car.model.mass_kg / crate::mesh::DEFAULT_CAR_MASS_KG;
             for (w, wheel) in car.vehicle.wheels_mut().iter_mut().enumerate() {
                 let front = w < 2;
                 wheel.engine_force = if front {
                     0.0
                 } else {
-                    car.input.throttle * p.engine_force_n
+                    car.input.throttle * p.engine_force_n * scale
                 };
-                wheel.brake = car.input.brake * p.brake;
+                wheel.brake = car.input.brake * p.brake * scale;
                 wheel.steering = if front {
                     car.input.steer * p.max_steer_rad
                 } else {
