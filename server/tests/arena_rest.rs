@@ -149,3 +149,67 @@ fn cars_the_bots_leave_in_piles_sleep_within_six_seconds_of_braking() {
         }
     }
 }
+
+/// Issue 8, "rest is free": the server's AI drives for 33 s (as
+/// `--ai-seconds 33` does), then every car brakes. The damage stream must
+/// fall silent within 2 s of the last car stopping (no car's centre moving
+/// faster than 1 cm/s over the ground), every car asleep. Before, a car
+/// pressed on by another touched nothing itself, so its body never slept
+/// with the pile: it brought the pair back into the solver each tick, woke
+/// the other with no velocity and started its settling again (seed 6:
+/// damage changed 4.1 s after the last car stopped; seed 8, 6.7 s).
+#[test]
+fn damage_stops_within_two_seconds_of_the_last_car_stopping() {
+    let hz = 60;
+    let cars = 8u32;
+    for seed in [4, 6, 8] {
+        let mut arena = Arena::build(cars, 60, hz).unwrap();
+        let mut drivers: Vec<Driver> = (0..cars)
+            .map(|i| Driver::new(seed, i, &arena.targets))
+            .collect();
+        let ai_stops = 33 * u64::from(hz);
+        let mut last = vec![None; cars as usize];
+        let (mut last_change, mut last_moving, mut contacts) = (0u64, 0u64, 0u32);
+        for tick in 0..ai_stops + 8 * u64::from(hz) {
+            let inputs: Vec<_> = (arena.cars.iter().enumerate())
+                .map(|(i, &car)| {
+                    if tick >= ai_stops {
+                        return (car, BRAKE);
+                    }
+                    let snap = arena.world.snapshot(car).unwrap();
+                    (car, drivers[i].input(&snap, &arena.targets, hz))
+                })
+                .collect();
+            contacts += arena.world.step(&inputs).contacts;
+            for (i, &car) in arena.cars.iter().enumerate() {
+                let snap = arena.world.snapshot(car).unwrap();
+                if snap.linvel.x.hypot(snap.linvel.z) > 0.01 {
+                    last_moving = tick;
+                }
+                let d = Some(arena.world.damage(car).unwrap().digest());
+                if d != last[i] {
+                    last[i] = d;
+                    last_change = tick;
+                }
+            }
+        }
+        let s = |t: u64| (t as f64 - ai_stops as f64) / f64::from(hz);
+        println!(
+            "seed {seed}: last car stopped {:.2} s, damage last changed {:.2} s after braking",
+            s(last_moving),
+            s(last_change)
+        );
+        assert!(contacts > 0, "seed {seed}: nothing crashed");
+        assert!(
+            last_change <= last_moving + 2 * u64::from(hz),
+            "seed {seed}: damage changed {:.2} s after the last car stopped",
+            s(last_change) - s(last_moving)
+        );
+        for &car in &arena.cars {
+            assert!(
+                arena.world.snapshot(car).unwrap().at_rest,
+                "seed {seed}: {car:?} awake"
+            );
+        }
+    }
+}

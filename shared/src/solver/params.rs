@@ -42,8 +42,11 @@ pub struct SimParams {
     /// Macklin et al. 2019).
     pub stability_beta: f32,
     /// A car's deformation sleeps once no point (and, while it touches
-    /// something, not its body either) has moved further than this speed
-    /// allows (m/s)...
+    /// something or shares an island, not its body either) has moved
+    /// further than this speed allows (m/s; 1 cm/s, Box2D's linear sleep
+    /// tolerance; at 5 mm/s a car braked against a wall, pivoting at its
+    /// corner, kept changing its damage 2.7 s after it had visibly
+    /// stopped)...
     pub sleep_speed_m_s: f32,
     /// ...over a window of this many ticks (trembling in place passes,
     /// creeping anywhere does not).
@@ -62,7 +65,7 @@ impl Default for SimParams {
             max_deviation_m: 1.2,
             damping_per_s: 8.0,
             stability_beta: 1.0,
-            sleep_speed_m_s: 0.005,
+            sleep_speed_m_s: 0.01,
             sleep_ticks: 30,
         }
     }

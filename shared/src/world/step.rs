@@ -201,7 +201,13 @@ impl World {
         // millimetre from tick to tick, faster than the sleep speed but
         // going nowhere; a creep that goes somewhere restarts the window.
         let reach = sim.sleep_speed_m_s * dt * sim.sleep_ticks as f32;
-        for (car, &active) in self.cars.iter_mut().zip(&deformed) {
+        // A car that shares an island is held to its body too: it may be
+        // the one another car presses on, touching nothing itself.
+        let mut shared = vec![false; self.cars.len()];
+        for &i in islands.iter().filter(|island| island.len() > 1).flatten() {
+            shared[i] = true;
+        }
+        for ((car, &active), &shared) in self.cars.iter_mut().zip(&deformed).zip(&shared) {
             if car.asleep {
                 continue;
             }
@@ -213,8 +219,8 @@ impl World {
                 stats.changed_points += car.damage.update(&disp, self.tick);
             }
             // A car on its wheels alone may drive on (its body is rapier's);
-            // one in contact must also have stopped (pressed against a wall
-            // or another car, braked).
+            // one in contact, or in an island with others, must also have
+            // stopped (pressed against a wall or another car, braked).
             let pose = *self.physics.bodies[car.body].position();
             let radius = car.model.half_extents().length();
             let within = |anchor: &(Pose, Vec<Vec3>)| {
@@ -225,7 +231,7 @@ impl World {
                     .all(|(p, q)| p.distance_squared(*q) < reach * reach);
                 let body_still = pose.translation.distance(start.translation) < reach
                     && turn.length() * radius < reach;
-                points_still && (car.contacts == 0 || body_still)
+                points_still && ((car.contacts == 0 && !shared) || body_still)
             };
             match &car.settle_anchor {
                 Some(anchor) if within(anchor) => car.settled_ticks += 1,
@@ -247,9 +253,13 @@ impl World {
                 car.asleep = true;
                 car.settle_anchor = None;
                 car.deform.freeze();
-                if car.contacts > 0 {
+                if car.contacts > 0 || island.len() > 1 {
                     // Resting contact: the body sleeps with the points, until
-                    // input or a car coming near wakes it.
+                    // input or a car coming near wakes it. Every body of a
+                    // pile sleeps: one left awake (the car pressed on, which
+                    // touches nothing itself) brought its island back into
+                    // the solver each tick, woke the others with no velocity
+                    // and started their settling again, for ever.
                     self.physics.bodies[car.body].sleep();
                 }
             }
