@@ -123,6 +123,23 @@ fn surface_point(shape: &dyn Shape, a0: Vec3, a1: Vec3) -> Option<(Vec3, Vec3)> 
     (n != Vec3::ZERO).then_some((proj.point, n))
 }
 
+/// Buffers [`project_points`] keeps from one call to the next (one set per
+/// island solve), so the contact pass allocates nothing per car per substep.
+#[derive(Default)]
+pub(super) struct ContactScratch {
+    /// Per target: its pose in the car frame now and at the substep's
+    /// start, and its box there.
+    local_targets: Vec<(Pose, Pose, Vec3, Vec3)>,
+    /// Per point: its position before the contacts moved it.
+    before: Vec<Vec3>,
+    /// Per point: the target it touched and the contact normal (car frame).
+    hit: Vec<Option<(usize, Vec3)>>,
+    /// Per target: the normal impulse it gave, its moment and its sum.
+    friction: Vec<(f32, Vec3, Vec3)>,
+    /// Impulses owed to other cars, for the caller to apply.
+    pub(super) reactions: Vec<Reaction>,
+}
+
 /// Projects every penetrating contact sample of `deform` (whose car moved
 /// from `start` to `motion` over the substep) out of the targets
 /// (the correction shared by the sample's corners by inverse mass and
@@ -130,7 +147,7 @@ fn surface_point(shape: &dyn Shape, a0: Vec3, a1: Vec3) -> Option<(Vec3, Vec3)> 
 /// friction), then applies to the body, at every corrected point, the force
 /// that the structure exerted on it towards the obstacle and the friction
 /// that opposes its sliding. Returns the number of points corrected;
-/// impulses owed to other cars go to `reactions`.
+/// impulses owed to other cars go to `scratch.reactions`.
 pub(super) fn project_points(
     deform: &mut Deformable,
     samples: &[ContactSample],
@@ -138,19 +155,24 @@ pub(super) fn project_points(
     motion: &mut Motion,
     targets: &[&Target<'_>],
     h: f32,
-    reactions: &mut Vec<Reaction>,
+    scratch: &mut ContactScratch,
 ) -> u32 {
+    let ContactScratch {
+        local_targets,
+        before,
+        hit,
+        friction,
+        reactions,
+    } = scratch;
     // Every target in the car frame at both ends of the substep, with its
     // box there: samples are then rejected without a transform each.
-    let local_targets: Vec<(Pose, Pose, Vec3, Vec3)> = targets
-        .iter()
-        .map(|t| {
-            let now = in_car_frame(motion, &t.pose);
-            let before = in_car_frame(start, &t.prev_pose);
-            let aabb = t.shape.compute_aabb(&now);
-            (now, before, aabb.mins, aabb.maxs)
-        })
-        .collect();
+    local_targets.clear();
+    local_targets.extend(targets.iter().map(|t| {
+        let now = in_car_frame(motion, &t.pose);
+        let before = in_car_frame(start, &t.prev_pose);
+        let aabb = t.shape.compute_aabb(&now);
+        (now, before, aabb.mins, aabb.maxs)
+    }));
     let (lo, hi) = crate::mesh::bounds(deform.positions());
     if local_targets
         .iter()
@@ -158,9 +180,10 @@ pub(super) fn project_points(
     {
         return 0;
     }
-    let before: Vec<Vec3> = deform.positions().to_vec();
-    // Per point: the target it touched and the contact normal (car frame).
-    let mut hit: Vec<Option<(usize, Vec3)>> = vec![None; before.len()];
+    before.clear();
+    before.extend_from_slice(deform.positions());
+    hit.clear();
+    hit.resize(before.len(), None);
     let at = |deform: &Deformable, sample: &ContactSample, prev: bool| {
         sample.0.iter().fold(Vec3::ZERO, |acc, &(i, b)| {
             let i = i as usize;
@@ -173,7 +196,7 @@ pub(super) fn project_points(
     };
     for sample in samples {
         let mut local = at(deform, sample, false);
-        for (k, (t, (now, then, min, max))) in targets.iter().zip(&local_targets).enumerate() {
+        for (k, (t, (now, then, min, max))) in targets.iter().zip(&*local_targets).enumerate() {
             if local.cmplt(*min).any() || local.cmpgt(*max).any() {
                 continue;
             }
@@ -221,7 +244,8 @@ pub(super) fn project_points(
     // Per target: the normal impulse it gave and where, for one friction
     // impulse (per-point friction impulses, each stopping the sliding on
     // its own, would add up to many times too much).
-    let mut friction: Vec<(f32, Vec3, Vec3)> = vec![(0.0, Vec3::ZERO, Vec3::ZERO); targets.len()];
+    friction.clear();
+    friction.resize(targets.len(), (0.0, Vec3::ZERO, Vec3::ZERO));
     let mut touching = 0;
     for (i, target) in hit.iter().enumerate() {
         let Some((k, normal)) = *target else {
@@ -256,7 +280,7 @@ pub(super) fn project_points(
     // contact's centre (relative to the other car, if it is one), never
     // beyond stopping it. Without it between cars, two braked cars left
     // leaning on each other slid apart along the contact for seconds.
-    for (k, (j_n, moment, sum)) in friction.into_iter().enumerate() {
+    for (k, &(j_n, moment, sum)) in friction.iter().enumerate() {
         if j_n <= 0.0 {
             continue;
         }

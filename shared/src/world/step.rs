@@ -7,7 +7,7 @@ use parry3d::shape::HalfSpace;
 use rapier3d::prelude::{ColliderHandle, ColliderSet, QueryFilter, SharedShape};
 
 use super::car::Car;
-use super::contact::{self, Reaction, Target};
+use super::contact::{self, Target};
 use super::input::CarInput;
 use super::motion::Motion;
 use super::sim_world::{CarId, World, KIND_CAR, KIND_OBSTACLE};
@@ -541,7 +541,6 @@ impl IslandCtx<'_> {
         let h = dt / substeps as f32;
         let start: Vec<Motion> = motions.clone();
         let mut touched = vec![0u32; island.len()];
-        let mut reactions: Vec<Reaction> = Vec::new();
         let ground = HalfSpace::new(Vec3::Y);
         let ground_target = || Target {
             shape: &ground,
@@ -593,6 +592,7 @@ impl IslandCtx<'_> {
             .collect();
         let mut starts = motions.clone();
         let mut targets: Vec<Target<'_>> = Vec::new();
+        let mut scratch = contact::ContactScratch::default();
         for _ in 0..substeps {
             starts.copy_from_slice(&motions);
             for (k, car) in cars.iter_mut().enumerate() {
@@ -628,13 +628,18 @@ impl IslandCtx<'_> {
                     &mut motions[k],
                     &all,
                     h,
-                    &mut reactions,
+                    &mut scratch,
                 );
                 let clamped = deform.finish(h, &sim);
                 if clamped {
-                    contact::resolve_bottoming(deform, &mut motions[k], &all, &mut reactions);
+                    contact::resolve_bottoming(
+                        deform,
+                        &mut motions[k],
+                        &all,
+                        &mut scratch.reactions,
+                    );
                 }
-                for r in reactions.drain(..) {
+                for r in scratch.reactions.drain(..) {
                     motions[r.car].apply_impulse(r.impulse, r.at);
                 }
             }
