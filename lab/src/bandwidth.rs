@@ -14,16 +14,14 @@
 
 use std::sync::Arc;
 
-use crumple_shared::session::sim_link::{Impairment, SimPipe};
-use crumple_shared::session::{
-    Channel, ClientSession, ServerEvent, ServerSession, SessionParams, SessionStats,
-};
-use crumple_shared::world::{CarId, CarInput, CarModel, Obstacle, Spawn, World, WorldParams};
-use glam::Vec3;
+use crumple_shared::session::{SessionParams, SessionStats};
+use crumple_shared::world::{CarId, CarInput, CarModel};
 use serde_json::{json, Value};
 
 use crate::chart::{self, Axes, Plot, Series, Style};
+use crate::link::Link;
 use crate::output::{f, round, Csv, Table};
+use crate::wall_row::{self, Chargers};
 use crate::{car, progress, LabError, RunOptions};
 
 const TICK_HZ: f64 = 60.0;
@@ -39,69 +37,6 @@ pub const RUN_COLUMNS: [&str; 6] = [
     "keyframe_bits_per_car_s",
 ];
 const CONTROL_POINTS: u32 = 60;
-
-/// One server-client pair over the simulated link.
-struct Link {
-    server: ServerSession,
-    client: ClientSession,
-    down: SimPipe,
-    up: SimPipe,
-}
-
-impl Link {
-    fn new(id: u32, params: SessionParams) -> Self {
-        Self {
-            server: ServerSession::new(id, params),
-            client: ClientSession::new(String::new()),
-            down: SimPipe::new(Impairment::NONE, 2 * u64::from(id) + 1),
-            up: SimPipe::new(Impairment::NONE, 2 * u64::from(id) + 2),
-        }
-    }
-
-    fn exchange(&mut self, world: &World, now_ms: u64) {
-        for t in self.up.deliver(now_ms) {
-            // The client is ours and honest; a refusal would show as missing
-            // convergence below.
-            let _ = match t.channel {
-                Channel::Stream => self.server.handle_stream(&t.bytes),
-                Channel::Datagram => self.server.handle_datagram(now_ms, &t.bytes),
-            };
-        }
-        while let Some(e) = self.server.poll_event() {
-            if let ServerEvent::Hello { .. } = e {
-                self.server.accept(None, world);
-            }
-        }
-        self.server.on_tick(world);
-        while let Some(t) = self.server.poll_transmit(1200) {
-            self.down.send(now_ms, t);
-        }
-        for t in self.down.deliver(now_ms) {
-            let _ = match t.channel {
-                Channel::Stream => self.client.handle_stream(&t.bytes),
-                Channel::Datagram => self.client.handle_datagram(&t.bytes),
-            };
-        }
-        while self.client.poll_event().is_some() {}
-        while let Some(t) = self.client.poll_transmit(1200) {
-            self.up.send(now_ms, t);
-        }
-    }
-
-    fn converged(&self, world: &World) -> bool {
-        (0..world.car_count() as u32).all(|i| {
-            let server = world.damage(CarId(i)).map(|d| d.digest()).ok();
-            server.is_some() && self.client.cars().get(&i).map(|c| c.digest) == server
-        })
-    }
-}
-
-/// What one car does in a crashing run.
-#[derive(Clone, Copy, PartialEq)]
-enum Charge {
-    Charging,
-    Reversing,
-}
 
 /// Figures of one run.
 struct RunFigures {
@@ -130,71 +65,30 @@ fn run(
     seconds: f64,
     params: SessionParams,
 ) -> Result<RunFigures, LabError> {
-    let mut world = World::new(WorldParams::default())?;
-    let nose = model.bounds.1.x;
-    for i in 0..cars {
-        let z = i as f32 * 6.0;
-        world.add_obstacle(Obstacle::Wall {
-            centre: Vec3::new(nose + 8.0 + 0.5, 0.0, z),
-            half_extents: Vec3::new(0.5, 1.5, 2.5),
-            yaw: 0.0,
-        })?;
-        world.spawn_car(
-            model.clone(),
-            Spawn {
-                position: Vec3::new(0.0, 0.0, z),
-                yaw: 0.0,
-                speed_m_s: 0.0,
-            },
-        )?;
-    }
+    let mut world = wall_row::build(model, cars)?;
     let mut link = Link::new(0, params);
-    let mut charge = vec![Charge::Reversing; cars as usize];
-    let mut impacts = 0u64;
+    let mut chargers = reverse_m.map(|back| Chargers::new(cars, back, false));
     let warm = 60u64;
     let ticks = (seconds * TICK_HZ) as u64;
     let mut before = SessionStats::default();
+    let mut impacts_before = 0;
     for tick in 0..warm + ticks {
         if tick == warm {
             before = *link.server.stats();
-            impacts = 0;
+            impacts_before = chargers.as_ref().map_or(0, |c| c.impacts);
         }
-        let mut inputs = Vec::with_capacity(cars as usize);
-        for i in 0..cars {
-            let s = world.snapshot(CarId(i))?;
-            let throttle = match reverse_m {
-                None => {
-                    if (tick / 120) % 2 == 0 {
-                        -0.6
-                    } else {
-                        0.6
-                    }
-                }
-                Some(back) => {
-                    let c = &mut charge[i as usize];
-                    match *c {
-                        Charge::Charging if s.position.x > 1.0 && s.linvel.x < 0.2 => {
-                            *c = Charge::Reversing;
-                            impacts += 1;
-                        }
-                        Charge::Reversing if s.position.x < -back => *c = Charge::Charging,
-                        _ => {}
-                    }
-                    if *c == Charge::Charging {
-                        1.0
-                    } else {
-                        -1.0
-                    }
-                }
-            };
-            inputs.push((
-                CarId(i),
-                CarInput {
+        let inputs = match &mut chargers {
+            Some(c) => c.inputs(&world)?,
+            // Back and forth, 2 s each way, never reaching the wall.
+            None => {
+                let throttle = if (tick / 120) % 2 == 0 { -0.6 } else { 0.6 };
+                let input = CarInput {
                     throttle,
                     ..CarInput::default()
-                },
-            ));
-        }
+                };
+                (0..cars).map(|i| (CarId(i), input)).collect()
+            }
+        };
         world.step(&inputs);
         link.exchange(&world, tick * 1000 / 60);
     }
@@ -247,7 +141,9 @@ fn run(
     Ok(RunFigures {
         cars,
         reverse_m,
-        impacts_per_car_s: impacts as f64 / f64::from(cars) / seconds,
+        impacts_per_car_s: (chargers.map_or(0, |c| c.impacts) - impacts_before) as f64
+            / f64::from(cars)
+            / seconds,
         damage_bits_per_car_s: per_car_s(after.damage_bytes - before.damage_bytes),
         transform_bits_per_car_s: per_car_s(after.transform_bytes - before.transform_bytes),
         keyframe_bits_per_car_s: per_car_s(after.keyframe_bytes - before.keyframe_bytes),

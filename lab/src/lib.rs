@@ -23,6 +23,8 @@
 //! - [`report`]: docs/RESULTS.md from the summaries;
 //! - [`charts`]: every chart redrawn from the saved CSV tables.
 //!
+//! - [`serverload`]: the server tick by phase (world, every client's
+//!   replication) for 8-64 cars × 8-64 clients;
 //! - [`bandwidth`]: the replication protocol's downstream bits per client
 //!   against cars and crash rate, with the naive baselines;
 //!
@@ -43,6 +45,7 @@ pub mod error;
 pub mod export;
 pub use crumple_shared::fit;
 pub mod fleet;
+pub(crate) mod link;
 pub mod lod;
 pub mod mass_spring;
 pub mod output;
@@ -51,9 +54,11 @@ pub mod report;
 pub mod scaling;
 pub mod scene;
 pub mod scenes;
+pub mod serverload;
 pub mod stability;
 pub mod timing;
 pub mod tradeoff;
+pub(crate) mod wall_row;
 
 pub use error::LabError;
 

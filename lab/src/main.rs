@@ -7,8 +7,8 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 use crumple_lab::{
-    bandwidth, charts, crush, crush_search, export, lod, report, scaling, scenes, stability,
-    tradeoff, LabError, RunOptions,
+    bandwidth, charts, crush, crush_search, export, lod, report, scaling, scenes, serverload,
+    stability, tradeoff, LabError, RunOptions,
 };
 use crumple_shared::asset::{Axis, Overrides};
 
@@ -63,7 +63,12 @@ enum Experiment {
     Scaling(Common),
     /// Residual crush against speed, Campbell fit, recommended materials.
     Crush(Common),
+    /// Downstream bits per client against cars and crash rate, with the
+    /// naive baselines.
     Bandwidth(Common),
+    /// The server tick by phase (world, replication) for 8-64 cars × 8-64
+    /// clients.
+    Serverload(Common),
     /// Tuning aid: a grid of material tables, each on every car.
     CrushSearch(Common),
     /// The paper's other scenes (car-car, wall slide, rollover) on every car.
@@ -139,6 +144,7 @@ fn run(cli: Cli) -> Result<serde_json::Value, LabError> {
         Experiment::Scaling(c) => single(c, scaling::run),
         Experiment::Crush(c) => single(c, crush::run),
         Experiment::Bandwidth(c) => single(c, bandwidth::run_experiment),
+        Experiment::Serverload(c) => single(c, serverload::run),
         Experiment::Scenes(c) => single(c, scenes::run),
         Experiment::CrushSearch(c) => single(c, crush_search::run),
         Experiment::Lod { common, budget_mm } => {

@@ -14,7 +14,8 @@ use serde_json::{json, Value};
 
 use crate::output::{self, write_summary};
 use crate::{
-    bandwidth, car, crush, lod, scaling, scenes, stability, tradeoff, LabError, RunOptions,
+    bandwidth, car, crush, lod, scaling, scenes, serverload, stability, tradeoff, LabError,
+    RunOptions,
 };
 
 type Experiment = fn(&RunOptions) -> Result<Value, LabError>;
@@ -29,13 +30,14 @@ pub fn all(opts: &RunOptions) -> Result<Value, LabError> {
     fn lod_default(o: &RunOptions) -> Result<Value, LabError> {
         lod::run(o, &lod::DEFAULT_BUDGETS_MM)
     }
-    let jobs: [(&str, Option<PathBuf>, Experiment); 9] = [
+    let jobs: [(&str, Option<PathBuf>, Experiment); 10] = [
         ("tradeoff", None, tradeoff::run),
         ("stability", None, stability::run),
         ("crush", None, crush::run),
         ("scenes", None, scenes::run),
         ("lod", None, lod_default),
         ("bandwidth", None, bandwidth::run_experiment),
+        ("serverload", None, serverload::run),
         ("scaling", Some(real.clone()), scaling::run),
         ("real-car/tradeoff", Some(real.clone()), tradeoff::run),
         ("real-car/stability", Some(real), stability::run),
@@ -203,16 +205,17 @@ pub fn write(out: &Path) -> Result<Value, LabError> {
          converted from its +Z up, +Y forward frame and scaled by its `.vehicle` file.\n"
     );
     let mut figures = serde_json::Map::new();
-    let sections: [(&str, &str); 9] = [
+    let sections: [(&str, &str); 10] = [
         ("tradeoff", "Accuracy vs cost (default car)"),
         ("real-car/tradeoff", "Accuracy vs cost (real car)"),
         ("lod", "Level of detail per error budget (every car)"),
         ("stability", "Stability (default car)"),
         ("real-car/stability", "Stability (real car)"),
-        ("scaling", "Scaling (real car)"),
+        ("scaling", "Scaling"),
         ("crush", "Crash targets (every car, one material table)"),
         ("scenes", "The paper's other scenes (every car)"),
         ("bandwidth", "Bandwidth per client (default car)"),
+        ("serverload", "Server tick by phase (default car)"),
     ];
     for (dir, title) in sections {
         let Some(s) = read(&out.join(dir)) else {
@@ -289,6 +292,16 @@ pub fn write(out: &Path) -> Result<Value, LabError> {
                 "parallel_crashing_us_per_car_tick_1_thread",
                 "parallel_crashing_us_per_car_tick_all_threads",
                 "parallel_speedup",
+            ],
+            Some("serverload") => &[
+                "mesh",
+                "timed_ticks",
+                "budget_ms",
+                "tick_budget_fraction_64_cars_64_clients",
+                "world_ms_64_cars",
+                "deforming_cars_64_cars",
+                "sessions_ms_64_cars_64_clients",
+                "session_us_per_client_64_cars",
             ],
             Some("crush") if s["per_car"].is_array() => &[
                 "cars",
@@ -593,6 +606,19 @@ pub fn write(out: &Path) -> Result<Value, LabError> {
                     "\n![bandwidth]({dir}/bandwidth.svg)\n\n{}",
                     guide("bandwidth", &s)
                 );
+            }
+            Some("serverload") => {
+                let _ = writeln!(
+                    md,
+                    "\nPer configuration (mean ms per tick over the timed ticks; the cars \
+                     charge their walls, so most of them are crashing; sessions: every \
+                     client's replication on the server, clients not counted):\n\n\
+                     | cars | clients | deforming cars | world ms | sessions ms | µs per client | tick ms | worst tick ms | of the 16.7 ms budget |\n\
+                     |---|---|---|---|---|---|---|---|---|"
+                );
+                for p in s["runs"].as_array().cloned().unwrap_or_default() {
+                    row(&mut md, &serverload::COLUMNS.map(|k| show(&p[k])));
+                }
             }
             Some("scaling") => {
                 let _ = writeln!(

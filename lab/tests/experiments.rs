@@ -243,6 +243,37 @@ fn bandwidth_quick_on_a_real_car() {
 }
 
 #[test]
+fn serverload_quick_times_the_world_and_every_client_session() {
+    let dir = tempfile::tempdir().unwrap();
+    let v = run("serverload", dir.path());
+    assert_eq!(v["experiment"], "serverload");
+    assert!(num(&v, "tick_budget_fraction_64_cars_64_clients") > 0.0);
+    let runs = v["runs"].as_array().unwrap();
+    assert_eq!(runs.len(), 4, "{v}");
+    let at = |cars: u64, clients: u64| {
+        runs.iter()
+            .find(|r| r["cars"] == cars && r["clients"] == clients)
+            .unwrap_or_else(|| panic!("no run of {cars} cars x {clients} clients: {v}"))
+    };
+    for r in runs {
+        // The timed ticks are crashing ones: every car is at its wall.
+        assert!(num(r, "deforming_cars") > 0.0, "{r}");
+        assert!(
+            num(r, "world_ms") > 0.0 && num(r, "sessions_ms") > 0.0,
+            "{r}"
+        );
+    }
+    for cars in [8, 64] {
+        // Eight times the sessions: the replication phase is timed per client.
+        assert!(
+            num(at(cars, 64), "sessions_ms") > 2.0 * num(at(cars, 8), "sessions_ms"),
+            "{v}"
+        );
+    }
+    assert!(dir.path().join("serverload.csv").exists());
+}
+
+#[test]
 fn export_writes_the_car_before_and_after_the_crash_as_glb() {
     let dir = tempfile::tempdir().unwrap();
     let v = run_with("export", dir.path(), &["--speed-kmh", "40"]);

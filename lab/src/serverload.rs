@@ -1,0 +1,164 @@
+//! `serverload`: what one server tick costs with many clients, by phase:
+//! the world step, and the replication of every client (one real sans-IO
+//! [`crumple_shared::session::ServerSession`] per client over a simulated
+//! link in virtual time: its inbound acks, the tick's delta and transform
+//! coding under the budget, the datagrams handed over), for 8, 32 and 64
+//! cars × 8, 32 and 64 clients (`--quick`: 8 and 64). The cars charge their walls as in
+//! `bandwidth` (reversing 8 m after each impact), so at any tick some are
+//! crashing and some are driving.
+//!
+//! What it does not measure: the clients' own work (other machines; it runs
+//! here, untimed, to acknowledge), QUIC's encryption and sockets (the
+//! server's driver, `crumple-server`), and the accept path (each client
+//! joins before the timed ticks).
+
+use std::sync::Arc;
+use std::time::Instant;
+
+use crumple_shared::session::SessionParams;
+use crumple_shared::world::CarModel;
+use serde_json::{json, Value};
+
+use crate::link::Link;
+use crate::output::{f, round, Csv};
+use crate::wall_row::{self, Chargers};
+use crate::{car, progress, LabError, RunOptions};
+
+/// The tick budget at 60 Hz, ms.
+const BUDGET_MS: f64 = 1000.0 / 60.0;
+const CONTROL_POINTS: u32 = 60;
+/// Ticks before timing starts: every client joined, the cars at their
+/// walls (the first impacts come about 2 s after the start).
+const WARM_TICKS: u64 = 120;
+
+/// The columns of `serverload.csv`, in order.
+pub const COLUMNS: [&str; 9] = [
+    "cars",
+    "clients",
+    "deforming_cars",
+    "world_ms",
+    "sessions_ms",
+    "session_us_per_client",
+    "tick_ms",
+    "tick_max_ms",
+    "tick_budget_fraction",
+];
+
+/// Mean figures of one configuration over its timed ticks.
+struct Load {
+    cars: u32,
+    clients: u32,
+    /// Cars in contact and deforming, mean per timed tick.
+    deforming_cars: f64,
+    world_ms: f64,
+    sessions_ms: f64,
+    tick_max_ms: f64,
+}
+
+impl Load {
+    fn tick_ms(&self) -> f64 {
+        self.world_ms + self.sessions_ms
+    }
+}
+
+fn measure(model: &Arc<CarModel>, cars: u32, clients: u32, ticks: u64) -> Result<Load, LabError> {
+    let mut world = wall_row::build(model, cars)?;
+    let mut chargers = Chargers::new(cars, 8.0, true);
+    let mut links: Vec<Link> = (0..clients)
+        .map(|i| Link::new(i, SessionParams::default()))
+        .collect();
+    let (mut world_s, mut sessions_s, mut max_s) = (0.0, 0.0, 0.0f64);
+    let mut deforming = 0u64;
+    for tick in 0..WARM_TICKS + ticks {
+        let now_ms = tick * 1000 / 60;
+        let inputs = chargers.inputs(&world)?;
+        let t0 = Instant::now();
+        let stats = world.step(&inputs);
+        let t1 = Instant::now();
+        for link in &mut links {
+            link.serve(&world, now_ms);
+        }
+        let t2 = Instant::now();
+        for link in &mut links {
+            link.receive(now_ms);
+        }
+        if tick >= WARM_TICKS {
+            world_s += (t1 - t0).as_secs_f64();
+            sessions_s += (t2 - t1).as_secs_f64();
+            max_s = max_s.max((t2 - t0).as_secs_f64());
+            deforming += u64::from(stats.deforming_cars);
+        }
+    }
+    let per_tick_ms = |s: f64| s * 1000.0 / ticks as f64;
+    Ok(Load {
+        cars,
+        clients,
+        deforming_cars: deforming as f64 / ticks as f64,
+        world_ms: per_tick_ms(world_s),
+        sessions_ms: per_tick_ms(sessions_s),
+        tick_max_ms: max_s * 1000.0,
+    })
+}
+
+/// Runs the experiment.
+pub fn run(opts: &RunOptions) -> Result<Value, LabError> {
+    crate::output::ensure_dir(&opts.out)?;
+    let car = car::load_run(opts)?;
+    let model = Arc::new(CarModel::new(&car.mesh, CONTROL_POINTS, 1270.0)?);
+    let (counts, ticks): (&[u32], u64) = if opts.quick {
+        (&[8, 64], 30)
+    } else {
+        (&[8, 32, 64], 300)
+    };
+    let pb = progress::bar((counts.len() * counts.len()) as u64, "serverload");
+    let mut loads = Vec::new();
+    for &cars in counts {
+        for &clients in counts {
+            loads.push(measure(&model, cars, clients, ticks)?);
+            pb.inc(1);
+        }
+    }
+    pb.finish_and_clear();
+    let mut csv = Csv::new(&COLUMNS);
+    for l in &loads {
+        csv.row(&[
+            l.cars.to_string(),
+            l.clients.to_string(),
+            f(l.deforming_cars),
+            f(l.world_ms),
+            f(l.sessions_ms),
+            f(l.sessions_ms * 1000.0 / f64::from(l.clients)),
+            f(l.tick_ms()),
+            f(l.tick_max_ms),
+            f(l.tick_ms() / BUDGET_MS),
+        ]);
+    }
+    csv.write(&opts.out, "serverload.csv")?;
+    let largest = loads
+        .last()
+        .ok_or_else(|| LabError::Empty("serverload: no configuration ran".into()))?;
+    Ok(json!({
+        "experiment": "serverload",
+        "mesh": car.name,
+        "quick": opts.quick,
+        "control_points": CONTROL_POINTS,
+        "timed_ticks": ticks,
+        "budget_ms": round(BUDGET_MS, 3),
+        "tick_budget_fraction_64_cars_64_clients": round(largest.tick_ms() / BUDGET_MS, 3),
+        "world_ms_64_cars": round(largest.world_ms, 3),
+        "deforming_cars_64_cars": round(largest.deforming_cars, 2),
+        "sessions_ms_64_cars_64_clients": round(largest.sessions_ms, 3),
+        "session_us_per_client_64_cars": round(largest.sessions_ms * 1000.0 / f64::from(largest.clients), 1),
+        "runs": loads.iter().map(|l| json!({
+            "cars": l.cars,
+            "clients": l.clients,
+            "deforming_cars": round(l.deforming_cars, 2),
+            "world_ms": round(l.world_ms, 3),
+            "sessions_ms": round(l.sessions_ms, 3),
+            "session_us_per_client": round(l.sessions_ms * 1000.0 / f64::from(l.clients), 1),
+            "tick_ms": round(l.tick_ms(), 3),
+            "tick_max_ms": round(l.tick_max_ms, 3),
+            "tick_budget_fraction": round(l.tick_ms() / BUDGET_MS, 3),
+        })).collect::<Vec<_>>(),
+    }))
+}
