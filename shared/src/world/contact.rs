@@ -123,13 +123,35 @@ fn surface_point(shape: &dyn Shape, a0: Vec3, a1: Vec3) -> Option<(Vec3, Vec3)> 
     (n != Vec3::ZERO).then_some((proj.point, n))
 }
 
+/// A target seen from the car frame in one substep.
+struct LocalTarget {
+    /// Its pose in the car frame at the substep's end.
+    now: Pose,
+    /// Its pose in the car frame at the substep's start.
+    then: Pose,
+    /// Its box in the car frame.
+    min: Vec3,
+    /// Its box in the car frame.
+    max: Vec3,
+    /// The ground only: its plane in the car frame, `(n, c)` with the
+    /// height of a point `x` above it `n·x - c`. A sample higher than
+    /// [`PLANE_REJECT_M`] is rejected with one dot product (the ground's
+    /// box is unbounded, so every sample would otherwise be transformed
+    /// and tested through the shape).
+    plane: Option<(Vec3, f32)>,
+}
+
+/// How high above the ground's plane a sample is rejected before the exact
+/// test: far more than the rounding of the two ways of computing the
+/// height, so that no decision of the exact test changes.
+const PLANE_REJECT_M: f32 = 1e-3;
+
 /// Buffers [`project_points`] keeps from one call to the next (one set per
 /// island solve), so the contact pass allocates nothing per car per substep.
 #[derive(Default)]
 pub(super) struct ContactScratch {
-    /// Per target: its pose in the car frame now and at the substep's
-    /// start, and its box there.
-    local_targets: Vec<(Pose, Pose, Vec3, Vec3)>,
+    /// Per target: where it is in the car frame.
+    local_targets: Vec<LocalTarget>,
     /// Per point: its position before the contacts moved it.
     before: Vec<Vec3>,
     /// Per point: the target it touched and the contact normal (car frame).
@@ -169,15 +191,23 @@ pub(super) fn project_points(
     local_targets.clear();
     local_targets.extend(targets.iter().map(|t| {
         let now = in_car_frame(motion, &t.pose);
-        let before = in_car_frame(start, &t.prev_pose);
+        let then = in_car_frame(start, &t.prev_pose);
         let aabb = t.shape.compute_aabb(&now);
-        (now, before, aabb.mins, aabb.maxs)
+        // The ground is the half-space y <= 0 of its own frame.
+        let plane = t.ground.then(|| {
+            let n = now.rotation * Vec3::Y;
+            (n, n.dot(now.translation))
+        });
+        LocalTarget {
+            now,
+            then,
+            min: aabb.mins,
+            max: aabb.maxs,
+            plane,
+        }
     }));
     let (lo, hi) = crate::mesh::bounds(deform.positions());
-    if local_targets
-        .iter()
-        .all(|(_, _, min, max)| min.cmpgt(hi).any() || max.cmplt(lo).any())
-    {
+    if (local_targets.iter()).all(|t| t.min.cmpgt(hi).any() || t.max.cmplt(lo).any()) {
         return 0;
     }
     before.clear();
@@ -196,10 +226,16 @@ pub(super) fn project_points(
     };
     for sample in samples {
         let mut local = at(deform, sample, false);
-        for (k, (t, (now, then, min, max))) in targets.iter().zip(&*local_targets).enumerate() {
-            if local.cmplt(*min).any() || local.cmpgt(*max).any() {
+        for (k, (t, lt)) in targets.iter().zip(&*local_targets).enumerate() {
+            if local.cmplt(lt.min).any() || local.cmpgt(lt.max).any() {
                 continue;
             }
+            if let Some((n, c)) = lt.plane {
+                if n.dot(local) - c > PLANE_REJECT_M {
+                    continue;
+                }
+            }
+            let (now, then) = (&lt.now, &lt.then);
             let a1 = now.inverse_transform_point(local);
             if !t.shape.contains_local_point(a1) {
                 continue;
