@@ -35,10 +35,14 @@ impl BitWriter {
     pub(super) fn write_eg(&mut self, v: u32, k: u32) {
         let m = (u64::from(v) >> k) + 1;
         let len = 64 - m.leading_zeros();
-        for _ in 1..len {
-            self.write(0, 1);
+        // The unary prefix, `len - 1` zeros then a one, a field at a time
+        // (the bits go out low first).
+        let mut zeros = len - 1;
+        while zeros > 31 {
+            self.write(0, 31);
+            zeros -= 31;
         }
-        self.write(1, 1);
+        self.write(1 << zeros, zeros + 1);
         let rest = m & !(1u64 << (len - 1));
         // `len - 1` is at most 32.
         if len > 1 {
@@ -203,5 +207,38 @@ mod tests {
         }
         assert_eq!(zigzag(-1), 1);
         assert_eq!(zigzag(1), 2);
+    }
+
+    /// The prefix written as one field gives the bits it gave one bit at a
+    /// time (the wire format must not change).
+    #[test]
+    fn exp_golomb_bits_are_the_definitions() {
+        fn by_definition(w: &mut BitWriter, v: u32, k: u32) {
+            let m = (u64::from(v) >> k) + 1;
+            let len = 64 - m.leading_zeros();
+            for _ in 1..len {
+                w.write(0, 1);
+            }
+            w.write(1, 1);
+            if len > 1 {
+                w.write((m & !(1u64 << (len - 1))) as u32, len - 1);
+            }
+            if k > 0 {
+                w.write(v, k);
+            }
+        }
+        let values = [0u32, 1, 2, 3, 7, 8, 100, 4095, 65_535, 1 << 31, u32::MAX];
+        for k in [0, 1, 2, 5, 31] {
+            for offset in 0..8 {
+                let (mut fast, mut slow) = (BitWriter::default(), BitWriter::default());
+                fast.write(0x5a, offset);
+                slow.write(0x5a, offset);
+                for &v in &values {
+                    fast.write_eg(v, k);
+                    by_definition(&mut slow, v, k);
+                }
+                assert_eq!(fast.finish(), slow.finish(), "k {k} offset {offset}");
+            }
+        }
     }
 }
