@@ -36,7 +36,7 @@ use glam::Vec3;
 use serde::Serialize;
 
 use crumple_shared::export::{
-    write_glb, ControlPoints, DeformedMesh, ExportError, GlbOptions, HeatRange,
+    file_stem, write_glb, ControlPoints, DeformedMesh, ExportError, GlbOptions, HeatRange,
 };
 use crumple_shared::wire::DisconnectReason;
 
@@ -272,27 +272,4 @@ pub fn write_cars(
         });
     }
     Ok(out)
-}
-
-/// A file name from an asset name: letters, digits, `-` and `_` kept, the
-/// rest `_` (a server's names must not pick the folder).
-fn file_stem(name: &str) -> String {
-    name.chars()
-        .map(|ch| {
-            if ch.is_ascii_alphanumeric() || ch == '-' || ch == '_' {
-                ch
-            } else {
-                '_'
-            }
-        })
-        .collect()
-}
-
-#[cfg(test)]
-mod tests {
-    #[test]
-    fn asset_names_cannot_leave_the_folder() {
-        assert_eq!(super::file_stem("default-car"), "default-car");
-        assert_eq!(super::file_stem("../../etc/x"), "______etc_x");
-    }
 }

@@ -14,7 +14,9 @@
 //! displacement, or `--heat-max-m` for all of them (to compare cars).
 
 use crumple_shared::asset::Overrides;
-use crumple_shared::export::{write_glb, ControlPoints, DeformedMesh, GlbOptions, HeatRange};
+use crumple_shared::export::{
+    file_stem, write_glb, ControlPoints, DeformedMesh, GlbOptions, HeatRange,
+};
 use crumple_shared::scenario::{run_crash, CrashConfig};
 use crumple_shared::skin::{SkinParams, SkinWeights, Skinner};
 use serde_json::{json, Value};
@@ -141,27 +143,4 @@ fn export_car(
         "crashed_bytes": crashed.bytes.len(),
         "rest_bytes": rest.bytes.len(),
     }))
-}
-
-/// A file name from a car's name: letters, digits, `-` and `_` kept, the
-/// rest `_`.
-fn file_stem(name: &str) -> String {
-    name.chars()
-        .map(|ch| {
-            if ch.is_ascii_alphanumeric() || ch == '-' || ch == '_' {
-                ch
-            } else {
-                '_'
-            }
-        })
-        .collect()
-}
-
-#[cfg(test)]
-mod tests {
-    #[test]
-    fn file_stems_are_safe() {
-        assert_eq!(super::file_stem("default-car"), "default-car");
-        assert_eq!(super::file_stem("../a b"), "___a_b");
-    }
 }

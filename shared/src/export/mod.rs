@@ -23,9 +23,11 @@
 //! # Ok::<(), crumple_shared::export::ExportError>(())
 //! ```
 
+pub mod file_stem;
 pub mod gltf;
 pub mod heat;
 
+pub use file_stem::file_stem;
 pub use gltf::{write_glb, ControlPoints, DeformedMesh, Glb, GlbOptions};
 pub use heat::{heat_color, HeatRange, HEAT_STOPS};
 
