@@ -67,7 +67,7 @@ fn exists(dir: &Path, files: &[&str]) {
 }
 
 #[test]
-#[ignore = "issue 7 open: the N = 250 reference is 6.8 mm from its 2x time resolution (target 5 mm); the Cordo keeps 1.3 mm at 5 km/h; peak deceleration spreads across N"]
+#[ignore = "issue 7 open: the N = 250 reference is 6.8 mm from its 2x time resolution (target 5 mm); the Cordo keeps 1.1-1.2 mm at 5 km/h; peak deceleration spreads across N"]
 fn tradeoff_quick_on_a_real_car() {
     let dir = tempfile::tempdir().unwrap();
     let v = run("tradeoff", dir.path());
@@ -161,7 +161,7 @@ fn scaling_quick_on_a_real_car() {
 }
 
 #[test]
-#[ignore = "issue 7 open: the N = 250 reference is 6.8 mm from its 2x time resolution (target 5 mm); the Cordo keeps 1.3 mm at 5 km/h; peak deceleration spreads across N"]
+#[ignore = "issue 7 open: the N = 250 reference is 6.8 mm from its 2x time resolution (target 5 mm); the Cordo keeps 1.1-1.2 mm at 5 km/h; peak deceleration spreads across N"]
 fn crush_quick_on_a_real_car() {
     let dir = tempfile::tempdir().unwrap();
     let v = run("crush", dir.path());
@@ -187,7 +187,7 @@ fn crush_quick_on_a_real_car() {
 }
 
 #[test]
-#[ignore = "issue 7 open: the N = 250 reference is 6.8 mm from its 2x time resolution (target 5 mm); the Cordo keeps 1.3 mm at 5 km/h; peak deceleration spreads across N"]
+#[ignore = "issue 7 open: the N = 250 reference is 6.8 mm from its 2x time resolution (target 5 mm); the Cordo keeps 1.1-1.2 mm at 5 km/h; peak deceleration spreads across N"]
 fn lod_quick_on_a_real_car() {
     let dir = tempfile::tempdir().unwrap();
     let v = run_with("lod", dir.path(), &["--budget-mm", "25,50,1000"]);

@@ -98,7 +98,7 @@ fn lab(args: &[&str], out: &std::path::Path) -> serde_json::Value {
 /// `crush --quick` over the embedded car and every cached Trigger Rally car
 /// (one material table): every car meets every target.
 #[test]
-#[ignore = "issue 7 open: crush and peak deceleration spread across N (lod_crush_5pct, decel_10pct), the Cordo keeps 1.3 mm at 5 km/h"]
+#[ignore = "issue 7 open: crush and peak deceleration spread across N (lod_crush_5pct, decel_10pct), the Cordo keeps 1.1-1.2 mm at 5 km/h"]
 fn every_car_meets_the_crash_targets_with_one_material_table() {
     let dir = tempfile::tempdir().unwrap();
     let v = lab(&["crush", "--quick"], dir.path());

@@ -232,7 +232,7 @@ macro_rules! car_every_target {
     ($($test:ident => $car:literal),* $(,)?) => {
         $(
             #[test]
-            #[ignore = "issue 7 open: the Cordo keeps 1.3 mm at 5 km/h"]
+            #[ignore = "issue 7 open: the Cordo keeps 1.1-1.2 mm at 5 km/h"]
             fn $test() {
                 assert_every_target($car);
             }
