@@ -370,7 +370,7 @@ async fn drive(
                     let input = if started.elapsed() < cfg.drive_for {
                         policy.next()
                     } else {
-                        CarInput { throttle: 0.0, brake: 1.0, steer: 0.0 }
+                        CarInput::BRAKE
                     };
                     client.send_input(input);
                 }

@@ -95,17 +95,7 @@ fn run(
     let after = *link.server.stats();
     // Brake (not measured) until no damage has changed for half a second,
     // so that convergence is checked at rest, not in the middle of a crash.
-    let brake: Vec<_> = (0..cars)
-        .map(|i| {
-            (
-                CarId(i),
-                CarInput {
-                    brake: 1.0,
-                    ..CarInput::default()
-                },
-            )
-        })
-        .collect();
+    let brake: Vec<_> = (0..cars).map(|i| (CarId(i), CarInput::BRAKE)).collect();
     // Then until the client holds it (a budget that binds delays it).
     let mut quiet = 0;
     let mut converge_ticks = None;

@@ -501,14 +501,7 @@ impl ServerState {
             if let Some(&(_, input)) = self.driven.get(&car) {
                 inputs.push((car, input));
             } else if !ai_on {
-                inputs.push((
-                    car,
-                    CarInput {
-                        throttle: 0.0,
-                        brake: 1.0,
-                        steer: 0.0,
-                    },
-                ));
+                inputs.push((car, CarInput::BRAKE));
             } else if let (Ok(snap), Some(d)) =
                 (self.arena.world.snapshot(car), self.drivers.get_mut(i))
             {

@@ -39,10 +39,7 @@ fn every_car_sleeps_within_three_seconds_of_the_ai_stopping() {
                     let snap = arena.world.snapshot(car).unwrap();
                     drivers[i].input(&snap, &arena.targets, hz)
                 } else {
-                    CarInput {
-                        brake: 1.0,
-                        ..CarInput::default()
-                    }
+                    CarInput::BRAKE
                 };
                 (car, input)
             })
@@ -95,7 +92,7 @@ fn bot_pile(seed: u64) -> Vec<(u64, bool)> {
         let inputs: Vec<_> = (arena.cars.iter().zip(&mut rngs).zip(&mut held))
             .map(|((&car, rng), (input, left))| {
                 if tick >= brake_at {
-                    return (car, BRAKE);
+                    return (car, CarInput::BRAKE);
                 }
                 if *left == 0 {
                     let throttle = if rng.unit() < 0.2 { -0.6 } else { 0.9 };
@@ -124,12 +121,6 @@ fn bot_pile(seed: u64) -> Vec<(u64, bool)> {
         .map(|(&car, t)| (t, arena.world.snapshot(car).unwrap().at_rest))
         .collect()
 }
-
-const BRAKE: CarInput = CarInput {
-    throttle: 0.0,
-    brake: 1.0,
-    steer: 0.0,
-};
 
 /// The issue-8 acceptance's ending without a network: bots brake 8 s before
 /// the server stops. Seed 2 leaves two cars leaning on each other (without
@@ -174,7 +165,7 @@ fn damage_stops_within_two_seconds_of_the_last_car_stopping() {
             let inputs: Vec<_> = (arena.cars.iter().enumerate())
                 .map(|(i, &car)| {
                     if tick >= ai_stops {
-                        return (car, BRAKE);
+                        return (car, CarInput::BRAKE);
                     }
                     let snap = arena.world.snapshot(car).unwrap();
                     (car, drivers[i].input(&snap, &arena.targets, hz))

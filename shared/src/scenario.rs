@@ -384,10 +384,7 @@ impl Scene {
 
     /// Brake and let the structure settle (until every car sleeps).
     fn settle(&mut self, step: &mut Stepper<'_>) -> Result<(), WorldError> {
-        let hold = CarInput {
-            brake: 1.0,
-            ..CarInput::default()
-        };
+        let hold = CarInput::BRAKE;
         for _ in 0..self.ticks(SETTLE_S) {
             self.tick(step, hold, false)?;
             let mut asleep = true;

@@ -13,11 +13,7 @@ use crumple_shared::scenario::{crash_model, crash_world, CrashConfig};
 use crumple_shared::world::{CarId, CarInput, CarModel, Spawn, World, WorldParams};
 use glam::Vec3;
 
-const BRAKE: CarInput = CarInput {
-    throttle: 0.0,
-    brake: 1.0,
-    steer: 0.0,
-};
+const BRAKE: CarInput = CarInput::BRAKE;
 
 /// Steps `world` for `ticks`, every car braking once anything touched;
 /// returns (last tick any car moved faster than 5 cm/s, last tick any

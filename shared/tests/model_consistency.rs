@@ -72,10 +72,7 @@ fn rises_or_tips(name: &str, mesh: &RenderMesh, mass_kg: f32) {
         let input = if tick < 180 {
             CarInput::default()
         } else {
-            CarInput {
-                brake: 1.0,
-                ..CarInput::default()
-            }
+            CarInput::BRAKE
         };
         world.step(&[(car, input)]);
         if tick == 5 {

@@ -99,10 +99,7 @@ fn run(impair: Impairment, joins: &[u64], ticks: u64) -> Run {
     let mut peers: Vec<Peer> = Vec::new();
     let mut quiet_damage_bytes = 0;
     let mut quiet_transform_bytes = 0;
-    let brake = CarInput {
-        brake: 1.0,
-        ..CarInput::default()
-    };
+    let brake = CarInput::BRAKE;
     for tick in 0..ticks {
         let now = tick * TICK_MS;
         for (k, &at) in joins.iter().enumerate() {

@@ -60,10 +60,7 @@ fn throttle_reverse_steer_and_brake_do_what_they_say() {
     assert!(w.snapshot(car).unwrap().position.z < -1.0);
 
     let (mut w, car) = drive(forward, 120);
-    let brake = CarInput {
-        brake: 1.0,
-        ..CarInput::default()
-    };
+    let brake = CarInput::BRAKE;
     for _ in 0..180 {
         w.step(&[(car, brake)]);
     }

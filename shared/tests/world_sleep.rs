@@ -23,10 +23,7 @@ fn a_parked_car_sleeps_and_a_crash_wakes_and_dents_it() {
             },
         )
         .unwrap();
-    let hold = CarInput {
-        brake: 1.0,
-        ..CarInput::default()
-    };
+    let hold = CarInput::BRAKE;
     let mut slept_at = None;
     for t in 0..600 {
         w.step(&[(parked, hold)]);

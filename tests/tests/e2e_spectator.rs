@@ -111,11 +111,7 @@ async fn a_spectator_mirrors_every_car_exactly_and_leaves_the_cars_to_drivers() 
                         steer: 0.0,
                     }
                 } else {
-                    CarInput {
-                        throttle: 0.0,
-                        brake: 1.0,
-                        steer: 0.0,
-                    }
+                    CarInput::BRAKE
                 };
                 c[1].send_input(input);
                 let r = reference.borrow().clone();

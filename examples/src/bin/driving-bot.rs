@@ -125,11 +125,7 @@ fn run(args: &Args) -> Result<(), String> {
                 steer,
             }
         } else {
-            CarInput {
-                throttle: 0.0,
-                brake: 1.0,
-                steer: 0.0,
-            }
+            CarInput::BRAKE
         };
         client.send_input(input);
         if step.steps % 30 == 0 {

@@ -74,11 +74,7 @@ fn run(args: &Args) -> Result<(), String> {
                 steer: (t * 0.8).sin() * 0.5,
             }
         } else {
-            CarInput {
-                throttle: 0.0,
-                brake: 1.0,
-                steer: 0.0,
-            }
+            CarInput::BRAKE
         };
         client.send_input(input);
         while let Some(ev) = client.poll_event() {

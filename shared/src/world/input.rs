@@ -15,6 +15,14 @@ pub struct CarInput {
 }
 
 impl CarInput {
+    /// Full brake, no throttle, wheels straight: how a driver stops and
+    /// holds a car.
+    pub const BRAKE: Self = Self {
+        throttle: 0.0,
+        brake: 1.0,
+        steer: 0.0,
+    };
+
     /// The same input with every field finite and in range.
     pub fn sanitised(self) -> Self {
         let clamp = |v: f32, lo: f32, hi: f32| if v.is_nan() { 0.0 } else { v.clamp(lo, hi) };
