@@ -63,6 +63,24 @@ impl Drop for Browser {
 }
 
 /// Starts headless Chromium with a DevTools port; its browser endpoint.
+/// A viewer of the server at `server` on an ephemeral loopback port, at the
+/// CLI's default update rates.
+async fn viewer_of(server: std::net::SocketAddr, pin: crumple_client::Pin) -> view::ViewHandle {
+    view::start(
+        "127.0.0.1:0".parse().unwrap(),
+        FeedConfig {
+            server,
+            pin,
+            token: String::new(),
+            assets: None,
+            pose_hz: view::feed::DEFAULT_POSE_HZ,
+            mesh_hz: view::feed::DEFAULT_MESH_HZ,
+        },
+    )
+    .await
+    .unwrap()
+}
+
 fn launch(exe: &PathBuf) -> (Browser, String) {
     let profile = tempfile::tempdir().unwrap();
     let mut child = Command::new(exe)
@@ -261,19 +279,7 @@ async fn run(exe: PathBuf) {
     args.ai_seconds = 5.0;
     args.seed = 3;
     let server = crumple_server::start(args).await.unwrap();
-    let viewer = view::start(
-        "127.0.0.1:0".parse().unwrap(),
-        FeedConfig {
-            server: server.local_addr,
-            pin: pin_of(&server),
-            token: String::new(),
-            assets: None,
-            pose_hz: 20.0,
-            mesh_hz: 10.0,
-        },
-    )
-    .await
-    .unwrap();
+    let viewer = viewer_of(server.local_addr, pin_of(&server)).await;
     let hub = viewer.hub.clone();
 
     // The page, before the crash.
@@ -434,19 +440,7 @@ async fn e2e_viewer_follows_a_server_restart() {
         args.cars = 3;
         let first = crumple_server::start(args.clone()).await.unwrap();
         let addr = first.local_addr;
-        let viewer = view::start(
-            "127.0.0.1:0".parse().unwrap(),
-            FeedConfig {
-                server: addr,
-                pin: pin_of(&first),
-                token: String::new(),
-                assets: None,
-                pose_hz: 20.0,
-                mesh_hz: 10.0,
-            },
-        )
-        .await
-        .unwrap();
+        let viewer = viewer_of(addr, pin_of(&first)).await;
         let cars = |n: usize| {
             let hub = viewer.hub.clone();
             async move {
