@@ -190,9 +190,14 @@ impl World {
         // 8. damage
         self.tick += 1;
         let sim = self.params.sim;
-        let mut deformed = vec![false; self.cars.len()];
-        for &i in islands.iter().flatten() {
-            deformed[i] = true;
+        // Per car: (deformed this tick, shares an island with another car).
+        // A car that shares an island is held to its body too: it may be
+        // the one another car presses on, touching nothing itself.
+        let mut solved = vec![(false, false); self.cars.len()];
+        for island in &islands {
+            for &i in island {
+                solved[i] = (true, island.len() > 1);
+            }
         }
         // Settling is judged over a window of `sleep_ticks`: a car settles
         // when neither its points nor (if it is in contact) its body have
@@ -201,13 +206,7 @@ impl World {
         // millimetre from tick to tick, faster than the sleep speed but
         // going nowhere; a creep that goes somewhere restarts the window.
         let reach = sim.sleep_speed_m_s * dt * sim.sleep_ticks as f32;
-        // A car that shares an island is held to its body too: it may be
-        // the one another car presses on, touching nothing itself.
-        let mut shared = vec![false; self.cars.len()];
-        for &i in islands.iter().filter(|island| island.len() > 1).flatten() {
-            shared[i] = true;
-        }
-        for ((car, &active), &shared) in self.cars.iter_mut().zip(&deformed).zip(&shared) {
+        for (car, &(active, shared)) in self.cars.iter_mut().zip(&solved) {
             if car.asleep {
                 continue;
             }
