@@ -14,7 +14,7 @@
 
 use std::sync::Arc;
 
-use crumple_shared::session::{SessionParams, SessionStats};
+use crumple_shared::session::{SessionParams, SessionStats, SharedDeltas};
 use crumple_shared::world::{CarId, CarInput, CarModel};
 use serde_json::{json, Value};
 
@@ -66,7 +66,8 @@ fn run(
     params: SessionParams,
 ) -> Result<RunFigures, LabError> {
     let mut world = wall_row::build(model, cars)?;
-    let mut link = Link::new(0, params);
+    let mut link = Link::new(0, params, 0.0);
+    let mut deltas = SharedDeltas::new();
     let mut chargers = reverse_m.map(|back| Chargers::new(cars, back, false));
     let warm = 60u64;
     let ticks = (seconds * TICK_HZ) as u64;
@@ -90,7 +91,7 @@ fn run(
             }
         };
         world.step(&inputs);
-        link.exchange(&world, tick * 1000 / 60);
+        link.exchange(&world, &mut deltas, tick * 1000 / 60);
     }
     let after = *link.server.stats();
     // Brake (not measured) until no damage has changed for half a second,
@@ -101,7 +102,7 @@ fn run(
     let mut converge_ticks = None;
     for tick in warm + ticks..warm + ticks + 1200 {
         let changed = world.step(&brake).changed_points;
-        link.exchange(&world, tick * 1000 / 60);
+        link.exchange(&world, &mut deltas, tick * 1000 / 60);
         quiet = if changed == 0 { quiet + 1 } else { 0 };
         if quiet >= 30 && link.converged(&world) {
             converge_ticks = Some(tick + 1 - warm - ticks);
@@ -109,11 +110,11 @@ fn run(
         }
     }
     // A late joiner, now: what its keyframes cost per damaged car.
-    let mut late = Link::new(cars + 1, params);
+    let mut late = Link::new(cars + 1, params, 0.0);
     let end = warm + ticks + 1200;
     for tick in end..end + 120 {
         world.step(&brake);
-        late.exchange(&world, tick * 1000 / 60);
+        late.exchange(&world, &mut deltas, tick * 1000 / 60);
         if late.converged(&world) {
             break;
         }

@@ -4,10 +4,13 @@
 //! calls, so that an experiment can time the server's work alone.
 
 use crumple_shared::session::sim_link::{Impairment, SimPipe};
-use crumple_shared::session::{Channel, ClientSession, ServerEvent, ServerSession, SessionParams};
+use crumple_shared::session::{
+    Channel, ClientSession, ServerEvent, ServerSession, SessionParams, SharedDeltas,
+};
 use crumple_shared::world::{CarId, World};
 
-/// One server-client pair over a perfect simulated link.
+/// One server-client pair over a simulated link (20 ms each way, and the
+/// loss it is made with).
 pub(crate) struct Link {
     pub(crate) server: ServerSession,
     pub(crate) client: ClientSession,
@@ -16,19 +19,24 @@ pub(crate) struct Link {
 }
 
 impl Link {
-    /// Client `id` (its pipes are seeded from it), not yet connected.
-    pub(crate) fn new(id: u32, params: SessionParams) -> Self {
+    /// Client `id` (its pipes are seeded from it), not yet connected, over
+    /// a link that loses a fraction `loss` of the datagrams each way.
+    pub(crate) fn new(id: u32, params: SessionParams, loss: f64) -> Self {
+        let link = Impairment {
+            loss,
+            ..Impairment::NONE
+        };
         Self {
             server: ServerSession::new(id, params),
             client: ClientSession::new(String::new()),
-            down: SimPipe::new(Impairment::NONE, 2 * u64::from(id) + 1),
-            up: SimPipe::new(Impairment::NONE, 2 * u64::from(id) + 2),
+            down: SimPipe::new(link, 2 * u64::from(id) + 1),
+            up: SimPipe::new(link, 2 * u64::from(id) + 2),
         }
     }
 
     /// The server's half of a tick: what arrived from the client, the hello
     /// accepted, this tick's state queued and handed to the link.
-    pub(crate) fn serve(&mut self, world: &World, now_ms: u64) {
+    pub(crate) fn serve(&mut self, world: &World, deltas: &mut SharedDeltas, now_ms: u64) {
         for t in self.up.deliver(now_ms) {
             // The client is ours and honest; a refusal would show as missing
             // convergence.
@@ -42,7 +50,7 @@ impl Link {
                 self.server.accept(None, world);
             }
         }
-        self.server.on_tick(world);
+        self.server.on_tick(world, deltas);
         while let Some(t) = self.server.poll_transmit(1200) {
             self.down.send(now_ms, t);
         }
@@ -63,8 +71,8 @@ impl Link {
     }
 
     /// Both halves.
-    pub(crate) fn exchange(&mut self, world: &World, now_ms: u64) {
-        self.serve(world, now_ms);
+    pub(crate) fn exchange(&mut self, world: &World, deltas: &mut SharedDeltas, now_ms: u64) {
+        self.serve(world, deltas, now_ms);
         self.receive(now_ms);
     }
 

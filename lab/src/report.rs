@@ -302,6 +302,11 @@ pub fn write(out: &Path) -> Result<Value, LabError> {
                 "deforming_cars_64_cars",
                 "sessions_ms_64_cars_64_clients",
                 "session_us_per_client_64_cars",
+                "shared_delta_fraction_64_cars_64_clients",
+                "lossy_link_loss",
+                "tick_budget_fraction_64_cars_64_clients_lossy",
+                "sessions_ms_64_cars_64_clients_lossy",
+                "shared_delta_fraction_64_cars_64_clients_lossy",
             ],
             Some("crush") if s["per_car"].is_array() => &[
                 "cars",
@@ -612,9 +617,11 @@ pub fn write(out: &Path) -> Result<Value, LabError> {
                     md,
                     "\nPer configuration (mean ms per tick over the timed ticks; the cars \
                      charge their walls, so most of them are crashing; sessions: every \
-                     client's replication on the server, clients not counted):\n\n\
-                     | cars | clients | deforming cars | world ms | sessions ms | µs per client | tick ms | worst tick ms | of the 16.7 ms budget |\n\
-                     |---|---|---|---|---|---|---|---|---|"
+                     client's replication on the server, clients not counted; shared: \
+                     the fraction of damage deltas handed to a client already encoded \
+                     for another with the same baseline):\n\n\
+                     | cars | clients | deforming cars | world ms | sessions ms | µs per client | tick ms | worst tick ms | of the 16.7 ms budget | shared |\n\
+                     |---|---|---|---|---|---|---|---|---|---|"
                 );
                 for p in s["runs"].as_array().cloned().unwrap_or_default() {
                     row(&mut md, &serverload::COLUMNS.map(|k| show(&p[k])));

@@ -15,7 +15,7 @@
 use std::sync::Arc;
 use std::time::Instant;
 
-use crumple_shared::session::SessionParams;
+use crumple_shared::session::{SessionParams, SharedDeltas};
 use crumple_shared::world::CarModel;
 use serde_json::{json, Value};
 
@@ -30,9 +30,11 @@ const CONTROL_POINTS: u32 = 60;
 /// Ticks before timing starts: every client joined, the cars at their
 /// walls (the first impacts come about 2 s after the start).
 const WARM_TICKS: u64 = 120;
+/// Datagram loss of every link, each way, in the lossy run.
+const LOSSY: f64 = 0.05;
 
 /// The columns of `serverload.csv`, in order.
-pub const COLUMNS: [&str; 9] = [
+pub const COLUMNS: [&str; 10] = [
     "cars",
     "clients",
     "deforming_cars",
@@ -42,6 +44,7 @@ pub const COLUMNS: [&str; 9] = [
     "tick_ms",
     "tick_max_ms",
     "tick_budget_fraction",
+    "shared_delta_fraction",
 ];
 
 /// Mean figures of one configuration over its timed ticks.
@@ -53,6 +56,9 @@ struct Load {
     world_ms: f64,
     sessions_ms: f64,
     tick_max_ms: f64,
+    /// Of the damage deltas the sessions asked for, the fraction handed
+    /// out already encoded (another client had the same baseline).
+    shared_fraction: f64,
 }
 
 impl Load {
@@ -61,22 +67,33 @@ impl Load {
     }
 }
 
-fn measure(model: &Arc<CarModel>, cars: u32, clients: u32, ticks: u64) -> Result<Load, LabError> {
+fn measure(
+    model: &Arc<CarModel>,
+    cars: u32,
+    clients: u32,
+    loss: f64,
+    ticks: u64,
+) -> Result<Load, LabError> {
     let mut world = wall_row::build(model, cars)?;
     let mut chargers = Chargers::new(cars, 8.0, true);
     let mut links: Vec<Link> = (0..clients)
-        .map(|i| Link::new(i, SessionParams::default()))
+        .map(|i| Link::new(i, SessionParams::default(), loss))
         .collect();
+    let mut deltas = SharedDeltas::new();
     let (mut world_s, mut sessions_s, mut max_s) = (0.0, 0.0, 0.0f64);
     let mut deforming = 0u64;
+    let mut timed_from = deltas.stats();
     for tick in 0..WARM_TICKS + ticks {
         let now_ms = tick * 1000 / 60;
         let inputs = chargers.inputs(&world)?;
+        if tick == WARM_TICKS {
+            timed_from = deltas.stats();
+        }
         let t0 = Instant::now();
         let stats = world.step(&inputs);
         let t1 = Instant::now();
         for link in &mut links {
-            link.serve(&world, now_ms);
+            link.serve(&world, &mut deltas, now_ms);
         }
         let t2 = Instant::now();
         for link in &mut links {
@@ -90,6 +107,8 @@ fn measure(model: &Arc<CarModel>, cars: u32, clients: u32, ticks: u64) -> Result
         }
     }
     let per_tick_ms = |s: f64| s * 1000.0 / ticks as f64;
+    let (from, to) = (timed_from, deltas.stats());
+    let (encoded, shared) = (to.encoded - from.encoded, to.shared - from.shared);
     Ok(Load {
         cars,
         clients,
@@ -97,6 +116,7 @@ fn measure(model: &Arc<CarModel>, cars: u32, clients: u32, ticks: u64) -> Result
         world_ms: per_tick_ms(world_s),
         sessions_ms: per_tick_ms(sessions_s),
         tick_max_ms: max_s * 1000.0,
+        shared_fraction: shared as f64 / (encoded + shared).max(1) as f64,
     })
 }
 
@@ -110,14 +130,20 @@ pub fn run(opts: &RunOptions) -> Result<Value, LabError> {
     } else {
         (&[8, 32, 64], 300)
     };
-    let pb = progress::bar((counts.len() * counts.len()) as u64, "serverload");
+    let pb = progress::bar((counts.len() * counts.len() + 1) as u64, "serverload");
     let mut loads = Vec::new();
     for &cars in counts {
         for &clients in counts {
-            loads.push(measure(&model, cars, clients, ticks)?);
+            loads.push(measure(&model, cars, clients, 0.0, ticks)?);
             pb.inc(1);
         }
     }
+    let largest = loads
+        .last()
+        .ok_or_else(|| LabError::Empty("serverload: no configuration ran".into()))?;
+    // The largest again with every link losing its own datagrams: the
+    // clients' baselines drift apart, and fewer deltas are shared.
+    let lossy = measure(&model, largest.cars, largest.clients, LOSSY, ticks)?;
     pb.finish_and_clear();
     let mut csv = Csv::new(&COLUMNS);
     for l in &loads {
@@ -131,12 +157,10 @@ pub fn run(opts: &RunOptions) -> Result<Value, LabError> {
             f(l.tick_ms()),
             f(l.tick_max_ms),
             f(l.tick_ms() / BUDGET_MS),
+            f(l.shared_fraction),
         ]);
     }
     csv.write(&opts.out, "serverload.csv")?;
-    let largest = loads
-        .last()
-        .ok_or_else(|| LabError::Empty("serverload: no configuration ran".into()))?;
     Ok(json!({
         "experiment": "serverload",
         "mesh": car.name,
@@ -149,6 +173,11 @@ pub fn run(opts: &RunOptions) -> Result<Value, LabError> {
         "deforming_cars_64_cars": round(largest.deforming_cars, 2),
         "sessions_ms_64_cars_64_clients": round(largest.sessions_ms, 3),
         "session_us_per_client_64_cars": round(largest.sessions_ms * 1000.0 / f64::from(largest.clients), 1),
+        "shared_delta_fraction_64_cars_64_clients": round(largest.shared_fraction, 3),
+        "lossy_link_loss": LOSSY,
+        "tick_budget_fraction_64_cars_64_clients_lossy": round(lossy.tick_ms() / BUDGET_MS, 3),
+        "sessions_ms_64_cars_64_clients_lossy": round(lossy.sessions_ms, 3),
+        "shared_delta_fraction_64_cars_64_clients_lossy": round(lossy.shared_fraction, 3),
         "runs": loads.iter().map(|l| json!({
             "cars": l.cars,
             "clients": l.clients,
@@ -159,6 +188,7 @@ pub fn run(opts: &RunOptions) -> Result<Value, LabError> {
             "tick_ms": round(l.tick_ms(), 3),
             "tick_max_ms": round(l.tick_max_ms, 3),
             "tick_budget_fraction": round(l.tick_ms() / BUDGET_MS, 3),
+            "shared_delta_fraction": round(l.shared_fraction, 3),
         })).collect::<Vec<_>>(),
     }))
 }

@@ -262,6 +262,12 @@ fn serverload_quick_times_the_world_and_every_client_session() {
             num(r, "world_ms") > 0.0 && num(r, "sessions_ms") > 0.0,
             "{r}"
         );
+        // Identical links hold identical baselines: with more than one
+        // client, most deltas are encoded once and shared.
+        let shared = num(r, "shared_delta_fraction");
+        if r["clients"] == 64u64 {
+            assert!(shared > 0.9, "{r}");
+        }
     }
     for cars in [8, 64] {
         // Eight times the sessions: the replication phase is timed per client.

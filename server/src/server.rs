@@ -20,7 +20,9 @@ use tracing::{debug, info, warn};
 use crumple_shared::auth::Keyring;
 use crumple_shared::digest::Digest;
 use crumple_shared::quant::QDisp;
-use crumple_shared::session::{Channel, ServerEvent, ServerSession, SessionError, SessionParams};
+use crumple_shared::session::{
+    Channel, ServerEvent, ServerSession, SessionError, SessionParams, SharedDeltas,
+};
 use crumple_shared::wire::{DisconnectReason, Role};
 use crumple_shared::world::{CarId, CarInput, WorldError};
 
@@ -337,6 +339,7 @@ pub async fn start_with_limits(
         arena,
         drivers,
         clients: BTreeMap::new(),
+        deltas: SharedDeltas::new(),
         driven: BTreeMap::new(),
         events,
         metrics: TickMetrics::default(),
@@ -401,6 +404,9 @@ struct ServerState {
     arena: Arena,
     drivers: Vec<Driver>,
     clients: BTreeMap<u32, Client>,
+    /// This tick's damage deltas, shared by the clients with the same
+    /// baseline.
+    deltas: SharedDeltas,
     /// Cars driven by clients, and their newest input.
     driven: BTreeMap<CarId, (u32, CarInput)>,
     events: mpsc::Receiver<NetEvent>,
@@ -515,7 +521,7 @@ impl ServerState {
         // 5. replicate (skipped while catching up after a stall)
         if replicate {
             for c in self.clients.values_mut() {
-                c.session.on_tick(&self.arena.world);
+                c.session.on_tick(&self.arena.world, &mut self.deltas);
             }
         }
         lap(&mut self.metrics, 4);

@@ -200,6 +200,7 @@ pub fn server_session_fresh(world: &World, bytes: &[u8]) -> Result<(), Violation
 
 fn drive_server(mut s: ServerSession, world: &World, bytes: &[u8]) -> Result<(), Violation> {
     let mut now_ms = 0;
+    let mut deltas = crate::session::SharedDeltas::new();
     for op in ops(bytes) {
         let was_closed = s.close_reason();
         let r = match op {
@@ -209,7 +210,7 @@ fn drive_server(mut s: ServerSession, world: &World, bytes: &[u8]) -> Result<(),
                 s.handle_datagram(now_ms, b)
             }
             Op::Tick => {
-                s.on_tick(world);
+                s.on_tick(world, &mut deltas);
                 Ok(())
             }
             Op::Poll(max) => {

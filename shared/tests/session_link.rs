@@ -9,12 +9,14 @@ mod session_support;
 
 use session_support::Scripted;
 
+use std::hash::{DefaultHasher, Hash, Hasher};
 use std::sync::Arc;
 
 use crumple_shared::mesh::default_car;
 use crumple_shared::session::sim_link::{Impairment, SimPipe};
 use crumple_shared::session::{
     Channel, ClientEvent, ClientSession, ServerEvent, ServerSession, SessionParams,
+    SharedDeltaStats, SharedDeltas,
 };
 use crumple_shared::skin::{SkinParams, SkinWeights, Skinner};
 use crumple_shared::wire::{
@@ -41,6 +43,10 @@ struct Peer {
     client: ClientSession,
     down: SimPipe,
     up: SimPipe,
+    /// Its own encoded deltas (when the peers do not share them).
+    deltas: SharedDeltas,
+    /// A hash of every byte the server handed this peer, in order.
+    sent: DefaultHasher,
 }
 
 /// Four cars crash into walls and each other, then everything settles.
@@ -90,13 +96,24 @@ struct Run {
     peers: Vec<Peer>,
     quiet_damage_bytes: u64,
     quiet_transform_bytes: u64,
+    /// The shared delta cache's counts (all zero when not shared).
+    shared: SharedDeltaStats,
 }
 
 /// Runs `ticks`; client `k` connects at `joins[k]`; braking inputs for all
 /// cars after `brake_after`.
 fn run(impair: Impairment, joins: &[u64], ticks: u64) -> Run {
+    run_sharing(impair, joins, ticks, true)
+}
+
+/// [`run`], the peers' sessions sharing one delta cache (as the server
+/// does) or each encoding on its own.
+fn run_sharing(impair: Impairment, joins: &[u64], ticks: u64, share: bool) -> Run {
     let mut world = scene();
     let mut peers: Vec<Peer> = Vec::new();
+    // Shared: one encoding per (car, baseline) for every peer; each peer's
+    // loss pattern (its own seed) gives it baselines of its own.
+    let mut deltas = SharedDeltas::new();
     let mut quiet_damage_bytes = 0;
     let mut quiet_transform_bytes = 0;
     let brake = CarInput::BRAKE;
@@ -109,6 +126,8 @@ fn run(impair: Impairment, joins: &[u64], ticks: u64) -> Run {
                     client: ClientSession::new(format!("token-{k}")),
                     down: SimPipe::new(impair, 2 * k as u64 + 1),
                     up: SimPipe::new(impair, 2 * k as u64 + 2),
+                    deltas: SharedDeltas::new(),
+                    sent: DefaultHasher::new(),
                 });
             }
         }
@@ -139,9 +158,11 @@ fn run(impair: Impairment, joins: &[u64], ticks: u64) -> Run {
         world.step(&inputs);
         let quiet = tick + 120 >= ticks;
         for p in &mut peers {
-            p.server.on_tick(&world);
+            p.server
+                .on_tick(&world, if share { &mut deltas } else { &mut p.deltas });
             let before = *p.server.stats();
             while let Some(t) = p.server.poll_transmit(1200) {
+                t.bytes.hash(&mut p.sent);
                 p.down.send(now, t);
             }
             if quiet {
@@ -173,7 +194,36 @@ fn run(impair: Impairment, joins: &[u64], ticks: u64) -> Run {
         peers,
         quiet_damage_bytes,
         quiet_transform_bytes,
+        shared: deltas.stats(),
     }
+}
+
+#[test]
+fn shared_delta_encodings_send_the_same_bytes_as_each_session_alone() {
+    let impair = lossy(0.2, 0.1, 0.05, 11);
+    let (shared, alone) = (
+        run_sharing(impair, &[0, 0, 2, 150], 500, true),
+        run_sharing(impair, &[0, 0, 2, 150], 500, false),
+    );
+    assert_converged(&shared);
+    for (k, (a, b)) in shared.peers.iter().zip(&alone.peers).enumerate() {
+        assert_eq!(a.sent.finish(), b.sent.finish(), "client {k}");
+        assert_eq!(a.server.stats(), b.server.stats(), "client {k}");
+    }
+    // Alone, every delta asked for is encoded; shared, most are encoded
+    // for one client and handed to the others (two joined together).
+    let asked = alone
+        .peers
+        .iter()
+        .map(|p| p.deltas.stats().encoded)
+        .sum::<u64>();
+    assert!(asked > 100, "{asked} deltas");
+    assert_eq!(shared.shared.encoded + shared.shared.shared, asked);
+    assert!(
+        shared.shared.shared * 10 > asked,
+        "{:?} of {asked}",
+        shared.shared
+    );
 }
 
 fn assert_converged(r: &Run) {
@@ -384,6 +434,7 @@ const RTT_MS: u64 = 2 * 30;
 fn dent_latencies(impair: Impairment, rest_s: u64, impacts: u64) -> Vec<u64> {
     let mut world = Scripted::new(2);
     let mut server = ServerSession::new(0, SessionParams::default());
+    let mut deltas = SharedDeltas::new();
     let mut client = ClientSession::new("t".into());
     let mut down = SimPipe::new(impair, 1);
     let mut up = SimPipe::new(impair, 2);
@@ -428,7 +479,7 @@ fn dent_latencies(impair: Impairment, rest_s: u64, impacts: u64) -> Vec<u64> {
                 held.push(u64::MAX);
             }
         }
-        server.on_tick(&world);
+        server.on_tick(&world, &mut deltas);
         while let Some(t) = server.poll_transmit(1200) {
             down.send(now, t);
         }
@@ -514,6 +565,7 @@ fn a_dent_after_a_long_rest_arrives_within_a_delta_interval_and_a_round_trip() {
 fn a_two_second_server_pause_kicks_nobody_and_sends_no_backlog() {
     let mut world = Scripted::new(3);
     let mut server = ServerSession::new(0, SessionParams::default());
+    let mut deltas = SharedDeltas::new();
     let mut client = ClientSession::new("t".into());
     let mut down = SimPipe::new(PERFECT, 1);
     let mut up = SimPipe::new(PERFECT, 2);
@@ -577,7 +629,7 @@ fn a_two_second_server_pause_kicks_nobody_and_sends_no_backlog() {
                 .map(|c| (c, (world.tick / 40) as usize, Vec3::new(0.0, -0.003, 0.0)))
                 .collect();
             world.step(&push);
-            server.on_tick(&world);
+            server.on_tick(&world, &mut deltas);
             if k + 1 < owed {
                 continue; // the driver transmits after the catch-up
             }

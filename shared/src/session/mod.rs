@@ -33,11 +33,13 @@
 mod client;
 mod rate;
 mod server;
+mod shared_deltas;
 pub mod sim_link;
 mod source;
 
 pub use client::{ClientEvent, ClientSession, MirrorCar};
 pub use server::{ServerEvent, ServerSession};
+pub use shared_deltas::{SharedDeltaStats, SharedDeltas};
 pub use source::ReplicaSource;
 
 use crate::wire::{DisconnectReason, WireError};

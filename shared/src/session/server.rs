@@ -4,10 +4,10 @@ use std::collections::VecDeque;
 use std::sync::Arc;
 
 use super::rate::TokenBucket;
+use super::shared_deltas::{ChangedPoints, Delta, SharedDeltas};
 use super::source::ReplicaSource;
 use super::{Channel, SessionError, SessionParams, SessionStats, Transmit};
 use crate::quant::QDisp;
-use crate::wire::damage_code::encode_split;
 use crate::wire::framing::{frame, FrameDecoder};
 use crate::wire::transform::{entry_bits, pack_transforms, TransformEntry, TransformRef};
 use crate::wire::{
@@ -76,7 +76,7 @@ struct CarState {
     acked: Vec<QDisp>,
     /// Damage sent since: `(tick, every point changed after the baseline
     /// of then, with its value at tick)`.
-    in_flight: VecDeque<(u64, Vec<(u16, QDisp)>)>,
+    in_flight: VecDeque<(u64, ChangedPoints)>,
     /// The two newest acknowledged transforms, newest last.
     t_acked: [Option<(u64, QtCode)>; 2],
     /// Priority accumulated while waiting to be sent.
@@ -87,16 +87,11 @@ struct CarState {
     newer_since: Option<u64>,
 }
 
-/// A car's damage parts and the points they carry.
-type DamageEntry = (Vec<CarDamage>, Vec<(u16, QDisp)>);
-
 /// A car with something to send this tick.
 struct Wanted {
     priority: f64,
     car: usize,
-    damage: Vec<CarDamage>,
-    /// The points `damage` carries.
-    points: Vec<(u16, QDisp)>,
+    damage: Option<Arc<Delta>>,
     transform: Option<TransformEntry>,
     /// Bytes it costs.
     bytes: usize,
@@ -357,7 +352,11 @@ impl ServerSession {
     /// given back to the budget): deltas carry every change since the
     /// baseline and transforms are newest-wins, so a driver catching up
     /// after a stall sends the newest state, not a backlog.
-    pub fn on_tick(&mut self, world: &dyn ReplicaSource) {
+    ///
+    /// `deltas` holds this tick's encoded damage deltas: pass the same one
+    /// to every session of the world, so that clients with the same
+    /// baseline share one encoding (the bytes are the same either way).
+    pub fn on_tick(&mut self, world: &dyn ReplicaSource, deltas: &mut SharedDeltas) {
         if self.phase != Phase::Active {
             return;
         }
@@ -376,7 +375,7 @@ impl ServerSession {
         }
         self.sync_cars(world);
         self.send_keyframes(world);
-        self.replicate(world);
+        self.replicate(world, deltas);
     }
 
     /// The most the budget saves up: a few ticks, and at least two full
@@ -507,7 +506,7 @@ impl ServerSession {
     /// send gain priority; the most urgent go out, newest state, until the
     /// budget is spent (the first one even into debt once the budget is
     /// full, so that no car waits for ever).
-    fn replicate(&mut self, world: &dyn ReplicaSource) {
+    fn replicate(&mut self, world: &dyn ReplicaSource, deltas: &mut SharedDeltas) {
         let tick = world.tick();
         let damage_due = tick % u64::from(self.params.damage_every_ticks.max(1)) == 0;
         let transforms_due = tick % u64::from(self.params.transform_every_ticks.max(1)) == 0;
@@ -536,17 +535,17 @@ impl ServerSession {
                     state.newer_since = None;
                 }
             }
-            let (damage, points) = if damage_due {
-                self.damage_entry(world, i, max_part).unwrap_or_default()
+            let damage = if damage_due {
+                self.damage_entry(world, deltas, i, max_part)
             } else {
-                Default::default()
+                None
             };
             let transform = if transforms_due {
                 self.transform_entry(world, i, tick)
             } else {
                 None
             };
-            if damage.is_empty() && transform.is_none() {
+            if damage.is_none() && transform.is_none() {
                 continue;
             }
             let weight = match (self.car, own, world.snapshot(id)) {
@@ -557,7 +556,7 @@ impl ServerSession {
                 _ => 1.0,
             };
             let weight = weight
-                + if damage.is_empty() {
+                + if damage.is_none() {
                     0.0
                 } else {
                     DAMAGE_PRIORITY
@@ -566,6 +565,7 @@ impl ServerSession {
             state.priority += weight;
             let bytes = damage
                 .iter()
+                .flat_map(|d| &d.parts)
                 .map(|d| d.packed.len() + CAR_DAMAGE_OVERHEAD)
                 .sum::<usize>()
                 + transform.map_or(0, |t| entry_bits(&t, t.car).div_ceil(8) + 1);
@@ -573,7 +573,6 @@ impl ServerSession {
                 priority: state.priority,
                 car: i,
                 damage,
-                points,
                 transform,
                 bytes,
             });
@@ -588,7 +587,6 @@ impl ServerSession {
             let Wanted {
                 car: i,
                 damage: d,
-                points,
                 transform: t,
                 bytes,
                 ..
@@ -605,20 +603,20 @@ impl ServerSession {
                     true
                 }
             });
-            if d.is_empty() && t.is_none() {
+            if d.is_none() && t.is_none() {
                 continue;
             }
             self.allowance -= bytes as i64;
             self.cars[i].priority = 0.0;
-            if !d.is_empty() {
+            if let Some(d) = d {
                 let state = &mut self.cars[i];
                 state.last_sent = state.base.map(|b| (tick, b));
                 state.newer_since.get_or_insert(tick);
-                state.in_flight.push_back((tick, points));
+                state.in_flight.push_back((tick, d.points.clone()));
                 if state.in_flight.len() > IN_FLIGHT {
                     state.in_flight.pop_front();
                 }
-                damage.extend(d);
+                damage.extend(d.parts.iter().cloned());
             }
             transforms.extend(t);
         }
@@ -626,15 +624,15 @@ impl ServerSession {
         self.flush_transforms(tick, transforms);
     }
 
-    /// The damage entries (parts) of car `i` against its baseline, if it
-    /// changed since.
-    /// Also returns the points it carries.
+    /// The delta (parts and the points they carry) of car `i` against its
+    /// baseline, if it changed since.
     fn damage_entry(
         &self,
         world: &dyn ReplicaSource,
+        deltas: &mut SharedDeltas,
         i: usize,
         max_part: usize,
-    ) -> Option<DamageEntry> {
+    ) -> Option<Arc<Delta>> {
         let state = &self.cars[i];
         let base = state.base?;
         if let Some((at, against)) = state.last_sent {
@@ -644,29 +642,24 @@ impl ServerSession {
             }
         }
         let damage = world.damage(CarId(i as u32)).ok()?;
-        let points: Vec<(u16, QDisp)> = damage
-            .changed_since(base)
-            .map(|(p, q)| (p as u16, q))
-            .collect();
-        if points.is_empty() || state.acked.len() != damage.points().len() {
+        if state.acked.len() != damage.points().len() {
             return None;
         }
-        let base_ago = u32::try_from(self.tick.saturating_sub(base)).unwrap_or(u32::MAX);
         let since = state.newer_since.unwrap_or(self.tick);
         let stale_ago = u32::try_from(self.tick.saturating_sub(since)).unwrap_or(u32::MAX);
-        // Too large even in MAX_PARTS ranges (a datagram limit far below any
-        // real path's): nothing this tick; the ack window's keyframe follows.
-        let parts = encode_split(base_ago, stale_ago, &state.acked, &points, max_part)?;
-        let digest = CarDamage::short_digest(damage.digest());
-        let parts = parts
-            .into_iter()
-            .map(|packed| CarDamage {
-                car: i as u32,
-                digest,
-                packed,
-            })
-            .collect();
-        Some((parts, points))
+        // `None` also when too large even in MAX_PARTS ranges (a datagram
+        // limit far below any real path's): nothing this tick; the ack
+        // window's keyframe follows.
+        deltas.get(
+            self.tick,
+            i as u32,
+            base,
+            stale_ago,
+            max_part,
+            &state.acked,
+            &mut damage.changed_since(base).map(|(p, q)| (p as u16, q)),
+            CarDamage::short_digest(damage.digest()),
+        )
     }
 
     /// Car `i`'s transform, coded against what the client acknowledged,
@@ -785,7 +778,7 @@ impl CarState {
         };
         // Every point changed since a baseline at or before ours, with its
         // value at `tick`: applied to our baseline, the state at `tick`.
-        for &(p, q) in &self.in_flight[k].1 {
+        for &(p, q) in self.in_flight[k].1.iter() {
             if let Some(slot) = self.acked.get_mut(usize::from(p)) {
                 *slot = q;
             }

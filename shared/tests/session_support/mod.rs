@@ -10,6 +10,7 @@ use crumple_shared::mesh::default_car;
 use crumple_shared::session::sim_link::{Impairment, SimPipe};
 use crumple_shared::session::{
     Channel, ClientEvent, ClientSession, ReplicaSource, ServerEvent, ServerSession, SessionParams,
+    SharedDeltas,
 };
 use crumple_shared::world::{CarId, CarModel, CarSnapshot, DamageState, WorldError};
 use glam::{Quat, Vec3};
@@ -100,6 +101,8 @@ pub(crate) struct Pair {
     pub(crate) datagram_bytes: Vec<u64>,
     /// Events the client saw.
     pub(crate) events: Vec<ClientEvent>,
+    /// The server's encoded deltas of the tick.
+    deltas: SharedDeltas,
 }
 
 impl Pair {
@@ -114,6 +117,7 @@ impl Pair {
             car,
             datagram_bytes: Vec::new(),
             events: Vec::new(),
+            deltas: SharedDeltas::new(),
         }
     }
 
@@ -132,7 +136,7 @@ impl Pair {
                 self.server.accept(self.car, world);
             }
         }
-        self.server.on_tick(world);
+        self.server.on_tick(world, &mut self.deltas);
         let mut bytes = 0;
         while let Some(t) = self.server.poll_transmit(self.max_datagram) {
             if t.channel == Channel::Datagram {

@@ -1,0 +1,127 @@
+//! Damage deltas encoded once per tick and shared between the sessions that
+//! need the same one.
+//!
+//! A car's delta is a function of the car, the client's baseline tick (the
+//! baseline's state is the world's state at that tick, the same for every
+//! client), how long the client has been behind (`stale_ago`, in the
+//! header) and the datagram room it is split for. Clients on similar links
+//! mostly hold the same baseline, so a server with many clients encodes each
+//! car's delta a few times a tick, not once per client. The bytes are
+//! exactly those a session would encode on its own: sharing changes the cost,
+//! never the output.
+//!
+//! What it does not do: share across ticks (a delta names the tick it is
+//! sent at), or share whole datagrams (each client's cars and budget differ).
+
+use std::collections::HashMap;
+use std::sync::Arc;
+
+use crate::quant::QDisp;
+use crate::wire::damage_code::encode_split;
+use crate::wire::CarDamage;
+
+/// What identifies one encoded delta within a tick.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+struct Key {
+    car: u32,
+    base: u64,
+    stale_ago: u32,
+    max_part: usize,
+}
+
+/// Every point of a car changed since a baseline, with its value now
+/// (ascending by index).
+pub(super) type ChangedPoints = Arc<[(u16, QDisp)]>;
+
+/// One car's delta against one baseline: its parts and the points it
+/// carries.
+#[derive(Debug)]
+pub(super) struct Delta {
+    pub(super) parts: Vec<CarDamage>,
+    pub(super) points: ChangedPoints,
+}
+
+/// How often the deltas asked for were shared.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct SharedDeltaStats {
+    /// Deltas encoded.
+    pub encoded: u64,
+    /// Deltas handed out again without encoding.
+    pub shared: u64,
+}
+
+/// The deltas of the current tick, for every session of one world (see the
+/// module docs). Keep one per world and pass it to every
+/// [`super::ServerSession::on_tick`] of a tick; it empties itself when the
+/// tick changes.
+#[derive(Debug, Default)]
+pub struct SharedDeltas {
+    tick: Option<u64>,
+    deltas: HashMap<Key, Option<Arc<Delta>>>,
+    stats: SharedDeltaStats,
+}
+
+impl SharedDeltas {
+    /// An empty cache.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Counts since the cache was made.
+    pub fn stats(&self) -> SharedDeltaStats {
+        self.stats
+    }
+
+    /// Car `car`'s delta at `tick` against the baseline `base`, whose state
+    /// is `acked`; `changed` lists the points changed since (ascending),
+    /// `digest` is the car's short state digest now. `None` if nothing
+    /// changed or the delta does not fit `max_part` bytes even split.
+    #[allow(clippy::too_many_arguments)]
+    pub(super) fn get(
+        &mut self,
+        tick: u64,
+        car: u32,
+        base: u64,
+        stale_ago: u32,
+        max_part: usize,
+        acked: &[QDisp],
+        changed: &mut dyn Iterator<Item = (u16, QDisp)>,
+        digest: [u8; 4],
+    ) -> Option<Arc<Delta>> {
+        if self.tick != Some(tick) {
+            self.tick = Some(tick);
+            self.deltas.clear();
+        }
+        let key = Key {
+            car,
+            base,
+            stale_ago,
+            max_part,
+        };
+        if let Some(d) = self.deltas.get(&key) {
+            self.stats.shared += 1;
+            return d.clone();
+        }
+        self.stats.encoded += 1;
+        let points: ChangedPoints = changed.collect();
+        let base_ago = u32::try_from(tick.saturating_sub(base)).unwrap_or(u32::MAX);
+        let delta = (!points.is_empty())
+            .then(|| encode_split(base_ago, stale_ago, acked, &points, max_part))
+            .flatten()
+            .map(|parts| {
+                Arc::new(Delta {
+                    parts: parts
+                        .into_iter()
+                        .map(|packed| CarDamage {
+                            car,
+                            digest,
+                            packed,
+                        })
+                        .collect(),
+                    points,
+                })
+            });
+        self.deltas.insert(key, delta.clone());
+        delta
+    }
+}
