@@ -303,6 +303,8 @@ pub fn write(out: &Path) -> Result<Value, LabError> {
                 "sessions_ms_64_cars_64_clients",
                 "session_us_per_client_64_cars",
                 "shared_delta_fraction_64_cars_64_clients",
+                "sessions_ms_64_cars_64_clients_unshared",
+                "sharing_speedup_sessions_64_cars_64_clients",
                 "lossy_link_loss",
                 "tick_budget_fraction_64_cars_64_clients_lossy",
                 "sessions_ms_64_cars_64_clients_lossy",

@@ -67,33 +67,50 @@ impl Load {
     }
 }
 
-fn measure(
-    model: &Arc<CarModel>,
+/// One configuration: `cars` × `clients` over links losing `loss` of their
+/// datagrams; `share`: the sessions share one delta cache, as the server's
+/// do (else each has its own, the baseline of the same run).
+#[derive(Clone, Copy)]
+struct Config {
     cars: u32,
     clients: u32,
     loss: f64,
-    ticks: u64,
-) -> Result<Load, LabError> {
+    share: bool,
+}
+
+fn measure(model: &Arc<CarModel>, cfg: Config, ticks: u64) -> Result<Load, LabError> {
+    let Config {
+        cars,
+        clients,
+        loss,
+        share,
+    } = cfg;
     let mut world = wall_row::build(model, cars)?;
     let mut chargers = Chargers::new(cars, 8.0, true);
     let mut links: Vec<Link> = (0..clients)
         .map(|i| Link::new(i, SessionParams::default(), loss))
         .collect();
-    let mut deltas = SharedDeltas::new();
+    let n = if share { 1 } else { clients as usize };
+    let mut caches: Vec<SharedDeltas> = std::iter::repeat_with(SharedDeltas::new).take(n).collect();
+    let counts = |caches: &[SharedDeltas]| {
+        caches.iter().fold((0, 0), |(e, s), c| {
+            (e + c.stats().encoded, s + c.stats().shared)
+        })
+    };
     let (mut world_s, mut sessions_s, mut max_s) = (0.0, 0.0, 0.0f64);
     let mut deforming = 0u64;
-    let mut timed_from = deltas.stats();
+    let mut timed_from = (0, 0);
     for tick in 0..WARM_TICKS + ticks {
         let now_ms = tick * 1000 / 60;
         let inputs = chargers.inputs(&world)?;
         if tick == WARM_TICKS {
-            timed_from = deltas.stats();
+            timed_from = counts(&caches);
         }
         let t0 = Instant::now();
         let stats = world.step(&inputs);
         let t1 = Instant::now();
-        for link in &mut links {
-            link.serve(&world, &mut deltas, now_ms);
+        for (k, link) in links.iter_mut().enumerate() {
+            link.serve(&world, &mut caches[k % n], now_ms);
         }
         let t2 = Instant::now();
         for link in &mut links {
@@ -107,8 +124,8 @@ fn measure(
         }
     }
     let per_tick_ms = |s: f64| s * 1000.0 / ticks as f64;
-    let (from, to) = (timed_from, deltas.stats());
-    let (encoded, shared) = (to.encoded - from.encoded, to.shared - from.shared);
+    let (from, to) = (timed_from, counts(&caches));
+    let (encoded, shared) = (to.0 - from.0, to.1 - from.1);
     Ok(Load {
         cars,
         clients,
@@ -130,20 +147,49 @@ pub fn run(opts: &RunOptions) -> Result<Value, LabError> {
     } else {
         (&[8, 32, 64], 300)
     };
-    let pb = progress::bar((counts.len() * counts.len() + 1) as u64, "serverload");
+    let pb = progress::bar((counts.len() * counts.len() + 2) as u64, "serverload");
     let mut loads = Vec::new();
     for &cars in counts {
         for &clients in counts {
-            loads.push(measure(&model, cars, clients, 0.0, ticks)?);
+            let cfg = Config {
+                cars,
+                clients,
+                loss: 0.0,
+                share: true,
+            };
+            loads.push(measure(&model, cfg, ticks)?);
             pb.inc(1);
         }
     }
     let largest = loads
         .last()
         .ok_or_else(|| LabError::Empty("serverload: no configuration ran".into()))?;
-    // The largest again with every link losing its own datagrams: the
-    // clients' baselines drift apart, and fewer deltas are shared.
-    let lossy = measure(&model, largest.cars, largest.clients, LOSSY, ticks)?;
+    let largest_cfg = Config {
+        cars: largest.cars,
+        clients: largest.clients,
+        loss: 0.0,
+        share: true,
+    };
+    // The largest again with every session encoding its own deltas (what
+    // sharing saves, in the same run), and with every link losing its own
+    // datagrams (the clients' baselines drift apart, fewer are shared).
+    let unshared = measure(
+        &model,
+        Config {
+            share: false,
+            ..largest_cfg
+        },
+        ticks,
+    )?;
+    pb.inc(1);
+    let lossy = measure(
+        &model,
+        Config {
+            loss: LOSSY,
+            ..largest_cfg
+        },
+        ticks,
+    )?;
     pb.finish_and_clear();
     let mut csv = Csv::new(&COLUMNS);
     for l in &loads {
@@ -174,6 +220,8 @@ pub fn run(opts: &RunOptions) -> Result<Value, LabError> {
         "sessions_ms_64_cars_64_clients": round(largest.sessions_ms, 3),
         "session_us_per_client_64_cars": round(largest.sessions_ms * 1000.0 / f64::from(largest.clients), 1),
         "shared_delta_fraction_64_cars_64_clients": round(largest.shared_fraction, 3),
+        "sessions_ms_64_cars_64_clients_unshared": round(unshared.sessions_ms, 3),
+        "sharing_speedup_sessions_64_cars_64_clients": round(unshared.sessions_ms / largest.sessions_ms, 2),
         "lossy_link_loss": LOSSY,
         "tick_budget_fraction_64_cars_64_clients_lossy": round(lossy.tick_ms() / BUDGET_MS, 3),
         "sessions_ms_64_cars_64_clients_lossy": round(lossy.sessions_ms, 3),

@@ -15,6 +15,7 @@ use tokio::io::{AsyncReadExt, AsyncWriteExt};
 use tokio::net::TcpListener;
 use tracing::debug;
 
+use crumple_shared::session::SharedDeltaStats;
 use crumple_shared::wire::DisconnectReason;
 
 use crate::admission::{AdmissionSizes, Refusal};
@@ -100,6 +101,9 @@ pub struct Telemetry {
     pub bytes_sent: BytesByKind,
     /// Datagrams the transport would not take (too large or connection gone).
     pub datagrams_dropped: u64,
+    /// Damage deltas encoded, and handed to a client already encoded for
+    /// another with the same baseline.
+    pub damage_deltas: SharedDeltaStats,
     /// Sessions closed, by reason ([`DisconnectReason::ALL`] order).
     pub closed: [u64; DisconnectReason::ALL.len()],
     /// Connections refused before the handshake, by [`Refusal::ALL`] order.
@@ -203,6 +207,15 @@ impl Telemetry {
             "Datagrams the transport refused.",
             self.datagrams_dropped,
         )?;
+        writeln!(
+            o,
+            "# HELP crumple_damage_deltas_total Damage deltas encoded, or shared between clients with the same baseline."
+        )?;
+        writeln!(o, "# TYPE crumple_damage_deltas_total counter")?;
+        let d = self.damage_deltas;
+        for (how, n) in [("encoded", d.encoded), ("shared", d.shared)] {
+            writeln!(o, "crumple_damage_deltas_total{{how=\"{how}\"}} {n}")?;
+        }
         writeln!(
             o,
             "# HELP crumple_sessions_closed_total Sessions closed, by reason."

@@ -575,6 +575,7 @@ impl ServerState {
         t.closed = self.close_counts.0;
         t.accepted = self.summary.clients_seen;
         t.log_lines_suppressed = self.ratelog.suppressed_total();
+        t.damage_deltas = self.deltas.stats();
         t.set_admission(&self.admission.sizes());
         let now = Instant::now();
         t.per_client.clear();

@@ -153,6 +153,10 @@ async fn metrics_endpoint() {
     );
     assert!(m["crumple_bytes_sent_total{kind=\"keyframe\"}"] > 0.0);
     assert!(m["crumple_bytes_sent_total{kind=\"transform\"}"] > 0.0);
+    for how in ["encoded", "shared"] {
+        let k = format!("crumple_damage_deltas_total{{how=\"{how}\"}}");
+        assert!(m.contains_key(&k), "{k} missing");
+    }
     // Another path is a 404, not metrics.
     let mut s = tokio::net::TcpStream::connect(maddr).await.unwrap();
     s.write_all(b"GET / HTTP/1.1\r\n\r\n").await.unwrap();
