@@ -100,7 +100,8 @@ fn messages() -> Vec<(&'static str, Vec<u8>)> {
                         },
                         &[QDisp::ZERO, QDisp([3, 0, 1000])],
                         &[(1, q)],
-                    ),
+                    )
+                    .into(),
                 }],
             }),
         ),

@@ -115,7 +115,7 @@ impl SharedDeltas {
                         .map(|packed| CarDamage {
                             car,
                             digest,
-                            packed,
+                            packed: packed.into(),
                         })
                         .collect(),
                     points,

@@ -191,8 +191,10 @@ pub struct CarDamage {
     /// The low 32 bits of the digest of the car's whole state at the
     /// message's tick ([`crate::world::digest_points`]).
     pub digest: [u8; 4],
-    /// Baseline, part and points ([`super::damage_code`]).
-    pub packed: Vec<u8>,
+    /// Baseline, part and points ([`super::damage_code`]). Shared: the
+    /// server hands the same encoding to every client with the same
+    /// baseline (on the wire, the same bytes as a `Vec<u8>`).
+    pub packed: std::sync::Arc<[u8]>,
 }
 
 impl CarDamage {
