@@ -7,6 +7,10 @@
 #
 #   scripts/fuzz.sh [RUNS] [MAX_S]
 #
+# Inputs are at most 4096 bytes, 1200 (one datagram) for the session
+# targets: they read an input as a sequence of stream chunks, datagrams and
+# ticks, and grow slow on longer ones without new coverage.
+#
 # The build is what `cargo fuzz build` does without a sanitizer (the code is
 # `#![forbid(unsafe_code)]`, so AddressSanitizer adds little): SanitizerCoverage
 # instrumentation, debug assertions and overflow checks on.
@@ -20,10 +24,13 @@ RUSTFLAGS="-Cpasses=sancov-module -Cllvm-args=-sanitizer-coverage-level=4 \
 -Cllvm-args=-sanitizer-coverage-pc-table -Cllvm-args=-sanitizer-coverage-trace-compares \
 --cfg fuzzing -Cdebug-assertions -Coverflow-checks" \
   cargo +nightly build --release --target "$target" --target-dir target
-for t in decoders frames auth_verify client_session server_session server_session_fresh; do
+for spec in decoders:4096 frames:4096 auth_verify:4096 client_session:1200 \
+  server_session:1200 server_session_fresh:1200; do
+  t="${spec%%:*}"
+  max_len="${spec##*:}"
   mkdir -p "corpus/$t" "artifacts/$t"
   echo "== $t"
-  "target/$target/release/$t" -runs="$runs" -max_total_time="$max_s" \
+  "target/$target/release/$t" -runs="$runs" -max_total_time="$max_s" -max_len="$max_len" \
     -artifact_prefix="artifacts/$t/" -print_final_stats=1 "corpus/$t" 2>&1 \
     | grep -E "^(Done|stat::number_of_executed_units|stat::peak_rss_mb|==|SUMMARY|thread)" || true
 done
