@@ -88,6 +88,7 @@ struct CarState {
 }
 
 /// A car with something to send this tick.
+#[derive(Debug)]
 struct Wanted {
     priority: f64,
     car: usize,
@@ -95,6 +96,16 @@ struct Wanted {
     transform: Option<TransformEntry>,
     /// Bytes it costs.
     bytes: usize,
+}
+
+/// Buffers `replicate` keeps from one tick to the next (empty between
+/// ticks), so that a tick allocates only the datagrams it sends.
+#[derive(Debug, Default)]
+struct Scratch {
+    wanted: Vec<Wanted>,
+    damage: Vec<CarDamage>,
+    batch: Vec<CarDamage>,
+    transforms: Vec<TransformEntry>,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -128,6 +139,7 @@ pub struct ServerSession {
     max_datagram: usize,
     tick: u64,
     stats: SessionStats,
+    scratch: Scratch,
 }
 
 impl ServerSession {
@@ -153,6 +165,7 @@ impl ServerSession {
             max_datagram: DEFAULT_DATAGRAM,
             tick: 0,
             stats: SessionStats::default(),
+            scratch: Scratch::default(),
         }
     }
 
@@ -520,7 +533,7 @@ impl ServerSession {
         let max_part = self
             .max_datagram
             .saturating_sub(DATAGRAM_OVERHEAD + CAR_DAMAGE_OVERHEAD);
-        let mut wanted: Vec<Wanted> = Vec::new();
+        let mut wanted = std::mem::take(&mut self.scratch.wanted);
         for i in 0..self.cars.len() {
             let id = CarId(i as u32);
             if damage_due {
@@ -579,11 +592,11 @@ impl ServerSession {
         }
         wanted.sort_by(|a, b| b.priority.total_cmp(&a.priority).then(a.car.cmp(&b.car)));
         let cap = self.allowance_cap();
-        let mut damage: Vec<CarDamage> = Vec::new();
-        let mut transforms: Vec<TransformEntry> = Vec::new();
+        let mut damage = std::mem::take(&mut self.scratch.damage);
+        let mut transforms = std::mem::take(&mut self.scratch.transforms);
         let transform_room = self.max_datagram.saturating_sub(DATAGRAM_OVERHEAD);
         let mut transform_bytes = 0;
-        for (k, w) in wanted.into_iter().enumerate() {
+        for (k, w) in wanted.drain(..).enumerate() {
             let Wanted {
                 car: i,
                 damage: d,
@@ -620,8 +633,11 @@ impl ServerSession {
             }
             transforms.extend(t);
         }
-        self.flush_damage(tick, damage);
-        self.flush_transforms(tick, transforms);
+        self.scratch.wanted = wanted;
+        self.flush_damage(tick, &mut damage);
+        self.flush_transforms(tick, &mut transforms);
+        self.scratch.damage = damage;
+        self.scratch.transforms = transforms;
     }
 
     /// The delta (parts and the points they carry) of car `i` against its
@@ -698,39 +714,48 @@ impl ServerSession {
         })
     }
 
-    fn flush_damage(&mut self, tick: u64, cars: Vec<CarDamage>) {
+    /// Queues `cars` (emptied) in as few datagrams as fit.
+    fn flush_damage(&mut self, tick: u64, cars: &mut Vec<CarDamage>) {
         let room = self.max_datagram.saturating_sub(DATAGRAM_OVERHEAD);
-        let mut batch: Vec<CarDamage> = Vec::new();
+        let mut batch = std::mem::take(&mut self.scratch.batch);
         let mut len = 0;
-        for c in cars {
+        for c in cars.drain(..) {
             let l = c.packed.len() + CAR_DAMAGE_OVERHEAD;
             if !batch.is_empty() && len + l > room {
-                self.queue_damage(tick, std::mem::take(&mut batch));
+                batch = self.queue_damage(tick, batch);
                 len = 0;
             }
             len += l;
             batch.push(c);
         }
-        self.queue_damage(tick, batch);
+        self.scratch.batch = self.queue_damage(tick, batch);
     }
 
-    fn queue_damage(&mut self, tick: u64, cars: Vec<CarDamage>) {
+    /// Queues one damage datagram of `cars`; hands the vector back empty.
+    fn queue_damage(&mut self, tick: u64, cars: Vec<CarDamage>) -> Vec<CarDamage> {
         if cars.is_empty() {
-            return;
+            return cars;
         }
-        let bytes = encode_server(&ServerMsg::Damage { tick, cars });
+        let msg = ServerMsg::Damage { tick, cars };
+        let bytes = encode_server(&msg);
         self.waiting_since.get_or_insert(tick);
         self.out_datagrams.push_back((DatagramKind::Damage, bytes));
+        let ServerMsg::Damage { mut cars, .. } = msg else {
+            return Vec::new();
+        };
+        cars.clear();
+        cars
     }
 
-    fn flush_transforms(&mut self, tick: u64, mut entries: Vec<TransformEntry>) {
+    /// Queues the transforms datagram of `entries` (emptied).
+    fn flush_transforms(&mut self, tick: u64, entries: &mut Vec<TransformEntry>) {
         if entries.is_empty() {
             return;
         }
         entries.sort_by_key(|e| e.car);
         let bytes = encode_server(&ServerMsg::Transforms {
             tick,
-            packed: pack_transforms(&entries),
+            packed: pack_transforms(entries),
         });
         self.sent_transforms
             .push_back((tick, entries.iter().map(|e| (e.car, e.code)).collect()));
@@ -740,6 +765,7 @@ impl ServerSession {
         self.waiting_since.get_or_insert(tick);
         self.out_datagrams
             .push_back((DatagramKind::Transforms, bytes));
+        entries.clear();
     }
 
     /// The client holds the transforms message of `tick`.
