@@ -19,6 +19,11 @@ use crumple_tests::{pin_of, raw_client, test_args, wait_close_code, RawError, TE
 
 const SECRET: &str = "admission-secret";
 
+/// The tests of this file one at a time: the slowloris test times a
+/// deadline to a second, and the churn test's 5,000 connections running
+/// beside it on two cores took that second (a CI run under a fuzzer).
+static ONE_AT_A_TIME: tokio::sync::Mutex<()> = tokio::sync::Mutex::const_new(());
+
 fn now() -> u64 {
     SystemTime::now()
         .duration_since(UNIX_EPOCH)
@@ -101,6 +106,7 @@ async fn slowloris_never_keeps_a_valid_client_out() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn e2e_slowloris_never_keeps_a_valid_client_out_past_the_deadline() {
+    let _serial = ONE_AT_A_TIME.lock().await;
     tokio::time::timeout(TEST_TIMEOUT, slowloris_never_keeps_a_valid_client_out())
         .await
         .unwrap();
@@ -127,6 +133,7 @@ async fn per_address_cap() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn e2e_handshakes_per_address_are_capped() {
+    let _serial = ONE_AT_A_TIME.lock().await;
     tokio::time::timeout(TEST_TIMEOUT, per_address_cap())
         .await
         .unwrap();
@@ -161,6 +168,12 @@ async fn churn_leaves_bookkeeping_flat() {
     // longer than the default ack timeout), or its slot would free up.
     args.ack_timeout_s = 3600.0;
     args.token_secret = Some(SECRET.to_owned());
+    // Eight forgers on one address reconnect as soon as they see their
+    // close, a moment before the server counts that connection's handshake
+    // as over: with the default cap of eight handshakes per address, a
+    // loaded machine refused one before its hello (a CI run under a
+    // concurrent fuzzer). The cap has its own test; this one is the churn.
+    args.max_handshakes_per_addr = 64;
     let server = crumple_server::start(args).await.unwrap();
     let addr = server.local_addr;
     let pin = pin_of(&server);
@@ -241,6 +254,7 @@ async fn churn_leaves_bookkeeping_flat() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn e2e_thousands_of_refused_connections_leave_bookkeeping_flat() {
+    let _serial = ONE_AT_A_TIME.lock().await;
     tokio::time::timeout(Duration::from_secs(90), churn_leaves_bookkeeping_flat())
         .await
         .unwrap();
