@@ -15,7 +15,7 @@
 use std::sync::Arc;
 use std::time::Instant;
 
-use crumple_shared::session::{SessionParams, SharedDeltas};
+use crumple_shared::session::{SessionParams, SharedDeltaStats, SharedDeltas};
 use crumple_shared::world::CarModel;
 use serde_json::{json, Value};
 
@@ -93,13 +93,13 @@ fn measure(model: &Arc<CarModel>, cfg: Config, ticks: u64) -> Result<Load, LabEr
     let n = if share { 1 } else { clients as usize };
     let mut caches: Vec<SharedDeltas> = std::iter::repeat_with(SharedDeltas::new).take(n).collect();
     let counts = |caches: &[SharedDeltas]| {
-        caches.iter().fold((0, 0), |(e, s), c| {
-            (e + c.stats().encoded, s + c.stats().shared)
-        })
+        caches
+            .iter()
+            .fold(SharedDeltaStats::default(), |sum, c| sum + c.stats())
     };
     let (mut world_s, mut sessions_s, mut max_s) = (0.0, 0.0, 0.0f64);
     let mut deforming = 0u64;
-    let mut timed_from = (0, 0);
+    let mut timed_from = SharedDeltaStats::default();
     for tick in 0..WARM_TICKS + ticks {
         let now_ms = tick * 1000 / 60;
         let inputs = chargers.inputs(&world)?;
@@ -124,8 +124,6 @@ fn measure(model: &Arc<CarModel>, cfg: Config, ticks: u64) -> Result<Load, LabEr
         }
     }
     let per_tick_ms = |s: f64| s * 1000.0 / ticks as f64;
-    let (from, to) = (timed_from, counts(&caches));
-    let (encoded, shared) = (to.0 - from.0, to.1 - from.1);
     Ok(Load {
         cars,
         clients,
@@ -133,7 +131,7 @@ fn measure(model: &Arc<CarModel>, cfg: Config, ticks: u64) -> Result<Load, LabEr
         world_ms: per_tick_ms(world_s),
         sessions_ms: per_tick_ms(sessions_s),
         tick_max_ms: max_s * 1000.0,
-        shared_fraction: shared as f64 / (encoded + shared).max(1) as f64,
+        shared_fraction: (counts(&caches) - timed_from).shared_fraction(),
     })
 }
 

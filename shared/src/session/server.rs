@@ -4,7 +4,7 @@ use std::collections::VecDeque;
 use std::sync::Arc;
 
 use super::rate::TokenBucket;
-use super::shared_deltas::{ChangedPoints, Delta, SharedDeltas};
+use super::shared_deltas::{ChangedPoints, Delta, DeltaKey, SharedDeltas};
 use super::source::ReplicaSource;
 use super::{Channel, SessionError, SessionParams, SessionStats, Transmit};
 use crate::quant::QDisp;
@@ -666,12 +666,15 @@ impl ServerSession {
         // `None` also when too large even in MAX_PARTS ranges (a datagram
         // limit far below any real path's): nothing this tick; the ack
         // window's keyframe follows.
-        deltas.get(
-            self.tick,
-            i as u32,
+        let key = DeltaKey {
+            car: i as u32,
             base,
             stale_ago,
             max_part,
+        };
+        deltas.get(
+            self.tick,
+            key,
             &state.acked,
             &mut damage.changed_since(base).map(|(p, q)| (p as u16, q)),
             CarDamage::short_digest(damage.digest()),

@@ -22,11 +22,15 @@ use crate::wire::CarDamage;
 
 /// What identifies one encoded delta within a tick.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
-struct Key {
-    car: u32,
-    base: u64,
-    stale_ago: u32,
-    max_part: usize,
+pub(super) struct DeltaKey {
+    /// The car.
+    pub(super) car: u32,
+    /// The client's baseline tick.
+    pub(super) base: u64,
+    /// Ticks the client has been behind what was sent (in the header).
+    pub(super) stale_ago: u32,
+    /// Most bytes of one part (the client's datagram room).
+    pub(super) max_part: usize,
 }
 
 /// Every point of a car changed since a baseline, with its value now
@@ -50,6 +54,34 @@ pub struct SharedDeltaStats {
     pub shared: u64,
 }
 
+impl SharedDeltaStats {
+    /// The fraction of the deltas asked for that were shared (0 if none).
+    pub fn shared_fraction(&self) -> f64 {
+        self.shared as f64 / (self.encoded + self.shared).max(1) as f64
+    }
+}
+
+impl std::ops::Add for SharedDeltaStats {
+    type Output = Self;
+    fn add(self, o: Self) -> Self {
+        Self {
+            encoded: self.encoded + o.encoded,
+            shared: self.shared + o.shared,
+        }
+    }
+}
+
+impl std::ops::Sub for SharedDeltaStats {
+    type Output = Self;
+    /// Counts since an earlier reading (saturating).
+    fn sub(self, o: Self) -> Self {
+        Self {
+            encoded: self.encoded.saturating_sub(o.encoded),
+            shared: self.shared.saturating_sub(o.shared),
+        }
+    }
+}
+
 /// The deltas of the current tick, for every session of one world (see the
 /// module docs). Keep one per world and pass it to every
 /// [`super::ServerSession::on_tick`] of a tick; it empties itself when the
@@ -57,7 +89,7 @@ pub struct SharedDeltaStats {
 #[derive(Debug, Default)]
 pub struct SharedDeltas {
     tick: Option<u64>,
-    deltas: HashMap<Key, Option<Arc<Delta>>>,
+    deltas: HashMap<DeltaKey, Option<Arc<Delta>>>,
     stats: SharedDeltaStats,
 }
 
@@ -72,18 +104,14 @@ impl SharedDeltas {
         self.stats
     }
 
-    /// Car `car`'s delta at `tick` against the baseline `base`, whose state
-    /// is `acked`; `changed` lists the points changed since (ascending),
-    /// `digest` is the car's short state digest now. `None` if nothing
-    /// changed or the delta does not fit `max_part` bytes even split.
-    #[allow(clippy::too_many_arguments)]
+    /// The delta `key` names at `tick`; the baseline's state is `acked`,
+    /// `changed` lists the points changed since (ascending), `digest` is
+    /// the car's short state digest now. `None` if nothing changed or the
+    /// delta does not fit `key.max_part` bytes even split.
     pub(super) fn get(
         &mut self,
         tick: u64,
-        car: u32,
-        base: u64,
-        stale_ago: u32,
-        max_part: usize,
+        key: DeltaKey,
         acked: &[QDisp],
         changed: &mut dyn Iterator<Item = (u16, QDisp)>,
         digest: [u8; 4],
@@ -92,12 +120,12 @@ impl SharedDeltas {
             self.tick = Some(tick);
             self.deltas.clear();
         }
-        let key = Key {
+        let DeltaKey {
             car,
             base,
             stale_ago,
             max_part,
-        };
+        } = key;
         if let Some(d) = self.deltas.get(&key) {
             self.stats.shared += 1;
             return d.clone();
