@@ -72,7 +72,7 @@ fn a_thousand_random_crashes_stay_finite_and_bounded() {
 /// the engine's work, no rebound faster than the impact, no point at the
 /// clamp below 80 km/h.
 #[test]
-#[ignore = "issue 7 open: 3 of 1000 seeds fail (163, 271, 545: a point reaches the deviation clamp for a moment at 67-78 km/h on a post or box corner, then springs back 0.3-0.5 m)"]
+#[ignore = "issue 7 open: 3 of 1000 seeds fail (163, 271, 545: a point reaches the deviation clamp at 67-78 km/h on a post or box corner)"]
 fn a_thousand_random_crashes_conserve_energy() {
     let failures = run_scenes();
     assert!(

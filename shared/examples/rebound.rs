@@ -1,0 +1,94 @@
+//! How a car leaves the wall in the crash scene (`scenario::run_crash`, the
+//! same run as the crash demo): the rebound speed over the impact speed when
+//! the contact ends (the restitution), and, over the first second, the
+//! largest upward speed and pitch-or-roll rate of the body, then the run's
+//! largest tilt. One line per speed.
+//!
+//! `cargo run --release -p crumple-shared --example rebound -- --car .cache/cars/vehicles/fox_wrc/fox_wrc.vehicle --speed-kmh 56 --speed-kmh 160`
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::Parser;
+use crumple_shared::asset::{load_car, CarAsset, Overrides};
+use crumple_shared::scenario::{run_crash_with, CrashConfig};
+use crumple_shared::world::{CarId, CarInput, World};
+
+#[derive(Parser, Debug)]
+#[command(about = "Rebound, lift and pitch of a car after a head-on wall impact")]
+struct Args {
+    /// A car file (description, Trigger Rally `.vehicle` or mesh); default:
+    /// the embedded car.
+    #[arg(long)]
+    car: Option<PathBuf>,
+    /// Impact speeds, km/h (repeatable).
+    #[arg(long = "speed-kmh", default_values_t = [56.0, 160.0])]
+    speeds: Vec<f32>,
+}
+
+/// What one run showed.
+#[derive(Default)]
+struct Watch {
+    touched: bool,
+    /// Forward speed when the contact ended, m/s.
+    leave_m_s: Option<f32>,
+    max_up_m_s: f32,
+    max_turn_rad_s: f32,
+    ticks: u32,
+}
+
+fn main() -> ExitCode {
+    match run(&Args::parse()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("rebound: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn run(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
+    let car = match &args.car {
+        Some(path) => load_car(path, &Overrides::default())?,
+        None => CarAsset::embedded(),
+    };
+    for &speed_kmh in &args.speeds {
+        let cfg = CrashConfig {
+            speed_kmh,
+            mass_kg: car.mass_kg,
+            ..CrashConfig::default()
+        };
+        let mut w = Watch::default();
+        let mut step = |world: &mut World, inputs: &[(CarId, CarInput)]| {
+            let stats = world.step(inputs);
+            w.ticks += 1;
+            if let Ok(s) = world.snapshot(CarId(0)) {
+                let heading_speed = s.linvel.dot(s.rotation * glam::Vec3::X);
+                w.touched |= stats.contacts > 0;
+                if w.touched && stats.contacts == 0 && w.leave_m_s.is_none() {
+                    w.leave_m_s = Some(heading_speed);
+                }
+                if w.ticks <= 60 {
+                    w.max_up_m_s = w.max_up_m_s.max(s.linvel.y);
+                    let horizontal = glam::Vec3::new(s.angvel.x, 0.0, s.angvel.z);
+                    w.max_turn_rad_s = w.max_turn_rad_s.max(horizontal.length());
+                }
+            }
+            stats
+        };
+        let report = run_crash_with(&car.mesh, &cfg, &mut step)?;
+        let restitution = w.leave_m_s.map_or("still touching".to_string(), |v| {
+            format!("{:.3}", -v / (speed_kmh / 3.6))
+        });
+        println!(
+            "{} {speed_kmh} km/h: restitution {restitution}, up to {:.2} m/s upwards, \
+             pitch/roll rate up to {:.2} rad/s, largest tilt {:.1} deg, residual crush {:.3} m",
+            car.name,
+            w.max_up_m_s,
+            w.max_turn_rad_s,
+            report.max_roll_pitch_deg,
+            report.residual_crush_m
+        );
+    }
+    Ok(())
+}
