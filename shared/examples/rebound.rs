@@ -2,7 +2,11 @@
 //! same run as the crash demo): the rebound speed over the impact speed when
 //! the contact ends (the restitution), and, over the first second, the
 //! largest upward speed and pitch-or-roll rate of the body, then the run's
-//! largest tilt. One line per speed.
+//! largest tilt; and the impulse the barrier gave the body until the
+//! contact ended (`World::contact_impulse`): its size, its vertical part
+//! (the lift) and how far below the centre of mass it acted (its nose-down
+//! angular impulse over its size: the lever arm that pitches the car over).
+//! One line per speed.
 //!
 //! `cargo run --release -p crumple-shared --example rebound -- --car .cache/cars/vehicles/fox_wrc/fox_wrc.vehicle --speed-kmh 56 --speed-kmh 160`
 
@@ -35,6 +39,10 @@ struct Watch {
     max_up_m_s: f32,
     max_turn_rad_s: f32,
     ticks: u32,
+    /// Sum of the contact impulses until the contact ended, N·s.
+    impulse_ns: glam::Vec3,
+    /// Sum of their nose-down angular impulses, N·m·s.
+    nose_down_nms: f32,
 }
 
 fn main() -> ExitCode {
@@ -65,6 +73,14 @@ fn run(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
             if let Ok(s) = world.snapshot(CarId(0)) {
                 let heading_speed = s.linvel.dot(s.rotation * glam::Vec3::X);
                 w.touched |= stats.contacts > 0;
+                if let (true, None, Ok(j)) =
+                    (w.touched, w.leave_m_s, world.contact_impulse(CarId(0)))
+                {
+                    w.impulse_ns += j.linear_ns;
+                    // Nose up turns +X (forward) towards +Y about +Z (the
+                    // car's left-to-right axis).
+                    w.nose_down_nms -= j.angular_nms.dot(s.rotation * glam::Vec3::Z);
+                }
                 if w.touched && stats.contacts == 0 && w.leave_m_s.is_none() {
                     w.leave_m_s = Some(heading_speed);
                 }
@@ -80,14 +96,18 @@ fn run(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
         let restitution = w.leave_m_s.map_or("still touching".to_string(), |v| {
             format!("{:.3}", -v / (speed_kmh / 3.6))
         });
+        let j = w.impulse_ns.length();
+        let arm = if j > 0.0 { w.nose_down_nms / j } else { 0.0 };
         println!(
             "{} {speed_kmh} km/h: restitution {restitution}, up to {:.2} m/s upwards, \
-             pitch/roll rate up to {:.2} rad/s, largest tilt {:.1} deg, residual crush {:.3} m",
+             pitch/roll rate up to {:.2} rad/s, largest tilt {:.1} deg, residual crush {:.3} m; \
+             barrier impulse {j:.0} N·s, {:.0} N·s of it upwards, {arm:.3} m below the centre of mass",
             car.name,
             w.max_up_m_s,
             w.max_turn_rad_s,
             report.max_roll_pitch_deg,
-            report.residual_crush_m
+            report.residual_crush_m,
+            w.impulse_ns.y,
         );
     }
     Ok(())

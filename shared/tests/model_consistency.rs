@@ -155,3 +155,40 @@ fn no_point_passes_through_a_post_up_to_300_kmh() {
         }
     }
 }
+
+/// `World::contact_impulse` is the momentum the wall took from the car: over
+/// a 56 km/h impact it sums to the car's change of momentum (the wheels roll
+/// freely, so nothing else acts along the path), it is zero before the car
+/// reaches the wall, and it pushes the car back.
+#[test]
+fn contact_impulse_is_the_momentum_the_wall_took() {
+    let cfg = CrashConfig {
+        speed_kmh: 56.0,
+        ..CrashConfig::default()
+    };
+    let model = crash_model(&default_car(), &cfg).unwrap();
+    let mass = model.mass_kg;
+    let (mut world, car) = crash_world(model, &cfg).unwrap();
+    let v0 = world.snapshot(car).unwrap().linvel;
+    let mut sum = Vec3::ZERO;
+    let mut first_contact = None;
+    for tick in 0..60 {
+        let stats = world.step(&[(car, CarInput::default())]);
+        let j = world.contact_impulse(car).unwrap();
+        if stats.contacts == 0 && first_contact.is_none() {
+            assert_eq!(j.linear_ns, Vec3::ZERO, "tick {tick}: no contact yet");
+        }
+        if stats.contacts > 0 {
+            first_contact.get_or_insert(tick);
+        }
+        sum += j.linear_ns;
+    }
+    assert!(first_contact.is_some(), "the car never reached the wall");
+    let dv = world.snapshot(car).unwrap().linvel - v0;
+    let taken = mass * dv.x;
+    assert!(taken < -0.9 * mass * v0.x, "momentum change {taken} N·s");
+    assert!(
+        (sum.x - taken).abs() < 0.03 * taken.abs(),
+        "contact impulse {sum} N·s, momentum change {taken} N·s"
+    );
+}

@@ -11,6 +11,7 @@ use rapier3d::prelude::{ColliderHandle, RigidBodyHandle};
 use super::car_model::CarModel;
 use super::damage::DamageState;
 use super::input::CarInput;
+use super::sim_world::ContactImpulse;
 use crate::solver::Deformable;
 
 /// Runtime state of one car.
@@ -37,4 +38,6 @@ pub(super) struct Car {
     /// Where this tick's substeps left the body (set by the deformation
     /// phase, taken by the rigid-body phase).
     pub(super) handed_back: Option<Pose>,
+    /// What the contacts gave the body in the last tick.
+    pub(super) impulse: ContactImpulse,
 }

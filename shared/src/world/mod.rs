@@ -33,5 +33,5 @@ pub use damage::{digest_points, DamageState};
 pub use error::WorldError;
 pub use input::CarInput;
 pub use obstacle::Obstacle;
-pub use sim_world::{CarId, CarSnapshot, Spawn, World, WorldParams};
+pub use sim_world::{CarId, CarSnapshot, ContactImpulse, Spawn, World, WorldParams};
 pub use step::TickStats;

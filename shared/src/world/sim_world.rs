@@ -76,6 +76,19 @@ pub struct CarSnapshot {
     pub at_rest: bool,
 }
 
+/// What a car's contacts (obstacles, other cars; not the ground under its
+/// wheels, nor gravity) gave its body in one tick, from the change of its
+/// momentum over the tick's substeps: how hard it hit, for audio, haptics or
+/// a camera shake, and where the push acted relative to the centre of mass
+/// (an angular impulse over a linear one is the push's lever arm).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ContactImpulse {
+    /// Linear impulse, N·s (world frame).
+    pub linear_ns: Vec3,
+    /// Angular impulse about the centre of mass, N·m·s (world frame).
+    pub angular_nms: Vec3,
+}
+
 pub(super) const GROUP_GROUND: Group = Group::GROUP_1;
 pub(super) const GROUP_CAR: Group = Group::GROUP_2;
 pub(super) const GROUP_OBSTACLE: Group = Group::GROUP_3;
@@ -260,6 +273,7 @@ impl World {
             contacts: 0,
             handed_back: None,
             settle_anchor: None,
+            impulse: ContactImpulse::default(),
         });
         Ok(id)
     }
@@ -321,6 +335,12 @@ impl World {
             angvel: rb.angvel(),
             at_rest: rb.is_sleeping(),
         })
+    }
+
+    /// What the car's contacts gave its body in the last tick (zero if it
+    /// touched nothing).
+    pub fn contact_impulse(&self, id: CarId) -> Result<ContactImpulse, WorldError> {
+        Ok(self.car(id)?.impulse)
     }
 
     /// Digest of every car's quantised damage state, in id order.

@@ -10,7 +10,7 @@ use super::car::Car;
 use super::contact::{self, Target};
 use super::input::CarInput;
 use super::motion::Motion;
-use super::sim_world::{CarId, World, KIND_CAR, KIND_OBSTACLE};
+use super::sim_world::{CarId, ContactImpulse, World, KIND_CAR, KIND_OBSTACLE};
 
 /// Largest control-point movement before a car's collision hull is rebuilt, m.
 const HULL_REFRESH_M: f32 = 0.01;
@@ -87,6 +87,9 @@ impl World {
         let islands = self.islands(&candidates);
 
         // 4. deformation
+        for car in &mut self.cars {
+            car.impulse = ContactImpulse::default();
+        }
         self.solve_islands(&islands, &candidates, &mut stats);
 
         // 5. wheels: after the contact impulses, so that the brakes and the
@@ -462,6 +465,14 @@ impl World {
                 if out.touched[k] == 0 && m.lin == s.lin && m.ang == s.ang {
                     continue;
                 }
+                // Only contacts act within the substeps: the momentum they
+                // changed is the impulse they gave.
+                let inertia = car.model.principal_inertia();
+                let momentum = |x: &Motion| x.rot * (inertia * (x.rot.inverse() * x.ang));
+                car.impulse = ContactImpulse {
+                    linear_ns: (m.lin - s.lin) * car.model.mass_kg,
+                    angular_nms: momentum(&m) - momentum(&s),
+                };
                 // Hand the coupled motion back to rapier: the pose where the
                 // substeps left it (the wheels' ray casts start there) and
                 // the velocities as they ended; phase 6 places the pose
