@@ -188,6 +188,7 @@ pub fn run(opts: &RunOptions) -> Result<Value, LabError> {
         },
         ticks,
     )?;
+    pb.inc(1);
     pb.finish_and_clear();
     let mut csv = Csv::new(&COLUMNS);
     for l in &loads {

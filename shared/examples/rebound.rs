@@ -71,18 +71,17 @@ fn run(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
             let stats = world.step(inputs);
             w.ticks += 1;
             if let Ok(s) = world.snapshot(CarId(0)) {
-                let heading_speed = s.linvel.dot(s.rotation * glam::Vec3::X);
                 w.touched |= stats.contacts > 0;
-                if let (true, None, Ok(j)) =
-                    (w.touched, w.leave_m_s, world.contact_impulse(CarId(0)))
-                {
-                    w.impulse_ns += j.linear_ns;
-                    // Nose up turns +X (forward) towards +Y about +Z (the
-                    // car's left-to-right axis).
-                    w.nose_down_nms -= j.angular_nms.dot(s.rotation * glam::Vec3::Z);
-                }
-                if w.touched && stats.contacts == 0 && w.leave_m_s.is_none() {
-                    w.leave_m_s = Some(heading_speed);
+                if w.touched && w.leave_m_s.is_none() {
+                    if let Ok(j) = world.contact_impulse(CarId(0)) {
+                        w.impulse_ns += j.linear_ns;
+                        // Nose up turns +X (forward) towards +Y about +Z
+                        // (the car's left-to-right axis).
+                        w.nose_down_nms -= j.angular_nms.dot(s.rotation * glam::Vec3::Z);
+                    }
+                    if stats.contacts == 0 {
+                        w.leave_m_s = Some(s.linvel.dot(s.rotation * glam::Vec3::X));
+                    }
                 }
                 if w.ticks <= 60 {
                     w.max_up_m_s = w.max_up_m_s.max(s.linvel.y);

@@ -50,6 +50,16 @@ impl Motion {
         self.rot = (self.rot + dq * 0.5).normalize();
     }
 
+    /// Linear momentum, N·s (world frame).
+    pub(super) fn momentum(&self) -> Vec3 {
+        self.lin / self.inv_mass
+    }
+
+    /// Angular momentum about the centre of mass, N·m·s (world frame).
+    pub(super) fn angular_momentum(&self) -> Vec3 {
+        self.rot * ((self.rot.inverse() * self.ang) / self.inv_inertia)
+    }
+
     /// Velocity of the world point `at` as part of the rigid body.
     pub(super) fn velocity_at(&self, at: Vec3) -> Vec3 {
         self.lin + self.ang.cross(at - self.pos)

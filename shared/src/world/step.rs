@@ -467,11 +467,9 @@ impl World {
                 }
                 // Only contacts act within the substeps: the momentum they
                 // changed is the impulse they gave.
-                let inertia = car.model.principal_inertia();
-                let momentum = |x: &Motion| x.rot * (inertia * (x.rot.inverse() * x.ang));
                 car.impulse = ContactImpulse {
-                    linear_ns: (m.lin - s.lin) * car.model.mass_kg,
-                    angular_nms: momentum(&m) - momentum(&s),
+                    linear_ns: m.momentum() - s.momentum(),
+                    angular_nms: m.angular_momentum() - s.angular_momentum(),
                 };
                 // Hand the coupled motion back to rapier: the pose where the
                 // substeps left it (the wheels' ray casts start there) and
