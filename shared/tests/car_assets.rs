@@ -151,6 +151,28 @@ fn a_minimal_description_loads_with_defaults() {
     assert_eq!(car.zones, Default::default());
 }
 
+/// `centre_of_mass`, in the mesh's units and axes, becomes the origin; with
+/// none the origin is at 30 % of the height.
+#[test]
+fn a_description_s_centre_of_mass_is_the_origin() {
+    let dir = tempfile::tempdir().unwrap();
+    let load =
+        |body: &str| load_car(&write_description(dir.path(), body), &Overrides::default()).unwrap();
+    let assumed = load(GOOD);
+    let (lo, hi) = assumed.mesh.bounds();
+    assert!((-lo.y / (hi.y - lo.y) - 0.3).abs() < 1e-3, "{lo} {hi}");
+    // The mesh is +Z up, -Y forward, in centimetres: (0, -20, 10) is 20 cm
+    // ahead of (0, 0, 0) and 10 cm above it.
+    let at = |c: &str| load(&format!("{GOOD}centre_of_mass = {c}\n"));
+    let (zero, moved) = (at("[0, 0, 0]"), at("[0, -20, 10]"));
+    for (a, b) in zero.mesh.positions.iter().zip(&moved.mesh.positions) {
+        assert!(
+            (*a - *b - Vec3::new(0.2, 0.1, 0.0)).length() < 1e-4,
+            "{a} {b}"
+        );
+    }
+}
+
 /// A check that an error is the expected one.
 type IsError = fn(&AssetError) -> bool;
 
@@ -189,6 +211,10 @@ fn bad_descriptions_are_typed_errors() {
         (
             GOOD.replace("scale = 0.01", "scale = 0.01\nlength_m = 4"),
             |e| matches!(e, AssetError::ConflictingScale),
+        ),
+        (
+            format!("{GOOD}centre_of_mass = [0, nan, 1]\n"),
+            |e| matches!(e, AssetError::BadCentreOfMass(c) if c[1].is_nan()),
         ),
         (GOOD.replace("scale = 0.01", "length_m = -4"), |e| {
             matches!(

@@ -9,7 +9,8 @@
 //!   b0 in 5..12 km/h;
 //! - crush at 56 km/h and 100 km/h within the bands of [`TARGETS`];
 //! - no NaN, no point at the deviation clamp below 100 km/h, roll and pitch
-//!   below 45°, no energy created and no rebound faster than the impact.
+//!   below 45° (also at 160 and 300 km/h), no energy created and no
+//!   rebound faster than the impact.
 //!
 //! The cars come from the cache that `scripts/fetch-cars.sh` fills.
 
@@ -82,6 +83,9 @@ fn energy_limit(speed_kmh: f32) -> f32 {
 
 /// The speeds run per car (few, but on every car).
 const SPEEDS: [f32; 6] = [5.0, 10.0, 30.0, 56.0, 80.0, 100.0];
+/// Speeds above the crush curve at which the body must still stay upright
+/// and finite (issue 7: no roll or pitch over 45° at 10-300 km/h).
+const HIGH_SPEEDS: [f32; 2] = [160.0, 300.0];
 
 fn crash(car: &TestCar, speed_kmh: f32) -> CrashReport {
     run_crash(
@@ -104,6 +108,7 @@ fn misses(name: &str) -> Vec<String> {
         cars_support::trigger(name)
     };
     let runs: Vec<(f32, CrashReport)> = SPEEDS.iter().map(|&v| (v, crash(&car, v))).collect();
+    let high: Vec<(f32, CrashReport)> = HIGH_SPEEDS.iter().map(|&v| (v, crash(&car, v))).collect();
     let at = |v: f32| &runs.iter().find(|(s, _)| *s == v).unwrap().1;
     let mut out = Vec::new();
     let mut check = |ok: bool, what: String| {
@@ -150,6 +155,13 @@ fn misses(name: &str) -> Vec<String> {
             );
         }
         None => check(false, "no Campbell fit".into()),
+    }
+    for (v, r) in &high {
+        check(r.finite, format!("{v} km/h: not finite"));
+        check(
+            r.max_roll_pitch_deg < MAX_TILT_DEG,
+            format!("{v} km/h: roll/pitch {:.1}°", r.max_roll_pitch_deg),
+        );
     }
     for (v, r) in &runs {
         check(

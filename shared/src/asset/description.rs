@@ -8,6 +8,9 @@
 //! length_m = 4.8              # scale so the length along `forward` is this...
 //! # scale = 0.01              # ...or multiply the mesh units by this (not both; default 1)
 //! mass_kg = 1900              # total mass (required, positive)
+//! centre_of_mass = [0, 0.5, 0.45]  # in the mesh's units and axes, like a vertex
+//!                             # (default: the middle of the length and width,
+//!                             # 30 % of the height up)
 //! control_points = 60         # default level of detail (default 60)
 //! default_material = "steel"  # material of points in no zone (default steel)
 //!
@@ -26,6 +29,7 @@
 
 use std::path::{Path, PathBuf};
 
+use glam::Vec3;
 use serde::Deserialize;
 
 use super::axis::{Axis, Frame};
@@ -49,6 +53,7 @@ struct RawDescription {
     scale: Option<f32>,
     length_m: Option<f32>,
     mass_kg: f32,
+    centre_of_mass: Option<[f32; 3]>,
     control_points: Option<u32>,
     default_material: Option<String>,
     zone: Option<Vec<ZoneSpec>>,
@@ -95,6 +100,8 @@ pub struct CarDescription {
     pub scale: Scale,
     /// Total mass, kg.
     pub mass_kg: f32,
+    /// The centre of mass in the mesh's own units and axes, if given.
+    pub centre_of_mass: Option<Vec3>,
     /// Default level of detail.
     pub control_points: u32,
     /// Material of points in no zone (a name, checked).
@@ -173,6 +180,11 @@ impl CarDescription {
         let frame = Frame::new(up, forward)?;
         let scale = Scale::from_fields(raw.scale, raw.length_m)?;
         let mass_kg = check_mass(raw.mass_kg)?;
+        let centre_of_mass = match raw.centre_of_mass {
+            Some(c) if c.iter().all(|x| x.is_finite()) => Some(Vec3::from_array(c)),
+            Some(c) => return Err(AssetError::BadCentreOfMass(c)),
+            None => None,
+        };
         let control_points =
             check_control_points(raw.control_points.unwrap_or(DEFAULT_CONTROL_POINTS))?;
         if let Some(m) = &raw.default_material {
@@ -192,6 +204,7 @@ impl CarDescription {
             frame,
             scale,
             mass_kg,
+            centre_of_mass,
             control_points,
             default_material: raw.default_material,
             zones: raw.zone,

@@ -46,6 +46,9 @@ pub enum AssetError {
     /// The mass is NaN, infinite, zero or negative.
     #[error("mass_kg must be a positive finite number, not {0}")]
     BadMass(f32),
+    /// `centre_of_mass` has a NaN or infinite coordinate.
+    #[error("centre_of_mass must be three finite numbers, not {0:?}")]
+    BadCentreOfMass([f32; 3]),
     /// `scale` or `length_m` is NaN, infinite, zero or negative.
     #[error("{field} must be a positive finite number, not {value}")]
     BadScale {

@@ -4,16 +4,17 @@
 //!
 //! Accepted files ([`load_car`]):
 //! - a car description, `*.car.toml` ([`description`]): mesh path, axes,
-//!   scale, mass, control points, material zones ([`zone`]);
+//!   scale, mass, centre of mass, control points, material zones ([`zone`]);
 //! - a Trigger Rally `.vehicle` file ([`vehicle`]): its body OBJ, +Z up,
-//!   +Y forward, its body `scale`, its `mass`, the default zones;
+//!   +Y forward, its body `scale`, its `mass`, its centre of mass (the body
+//!   part's `pos`), the default zones;
 //! - a bare mesh (`.obj`, `.gltf`, `.glb`): documented guesses ([`guess`]),
 //!   reported as one line in [`CarAsset::assumed`] for the binaries to print.
 //!
 //! Every source frame is mapped to the car frame (+X forward, +Y up, +Z
 //! right) by a proper rotation ([`axis`]), then scaled to metres and
-//! moved so its origin is the assumed centre of mass
-//! ([`crate::mesh::to_car_origin`]), then validated like every
+//! moved so its origin is the centre of mass (the file's, else the assumed
+//! one, [`crate::mesh::to_car_origin`]), then validated like every
 //! [`RenderMesh`]. [`Overrides`] (the `--up`, `--forward`, `--length-m`,
 //! `--scale`, `--mass-kg`, `--control-points` flags) replace what the file
 //! says or what was guessed.
@@ -100,7 +101,8 @@ pub struct CarAsset {
     /// Asset id: clients look the mesh up by this name.
     pub name: String,
     /// The render mesh: car frame (+X forward, +Y up, +Z right), metres,
-    /// origin at the assumed centre of mass ([`crate::mesh::to_car_origin`]).
+    /// origin at the centre of mass (the file's, else the assumed one,
+    /// [`crate::mesh::to_car_origin`]).
     pub mesh: RenderMesh,
     /// The mesh part of each vertex (for zones by part name).
     pub parts: MeshParts,
@@ -187,7 +189,7 @@ pub fn load_car_with_limits(
             d.zones.as_deref(),
             &raw.parts,
         )?;
-        let (mesh, parts) = convert(raw, frame, scale, &d.mesh, limits)?;
+        let (mesh, parts) = convert(raw, frame, scale, d.centre_of_mass, &d.mesh, limits)?;
         Ok(CarAsset {
             name: d.name,
             mesh,
@@ -205,7 +207,10 @@ pub fn load_car_with_limits(
         let frame = frame_with(v.frame, o)?;
         let scale = o.scale()?.unwrap_or(Scale::Factor(v.scale));
         let raw = read_mesh(&v.mesh, limits)?;
-        let (mesh, parts) = convert(raw, frame, scale, &v.mesh, limits)?;
+        // The file's centre of mass is in scaled metres; `convert` takes it
+        // in the mesh's own units.
+        let centre = v.centre_of_mass.map(|c| c / v.scale);
+        let (mesh, parts) = convert(raw, frame, scale, centre, &v.mesh, limits)?;
         Ok(CarAsset {
             name: description::check_name(&description::default_name(path))?.to_owned(),
             mesh,
@@ -222,7 +227,7 @@ pub fn load_car_with_limits(
     } else if ext_is(path, &["obj", "gltf", "glb"]) {
         let raw = read_mesh(path, limits)?;
         let g = guess::guess(path, &raw.positions, o)?;
-        let (mesh, parts) = convert(raw, g.frame, Scale::Factor(g.scale), path, limits)?;
+        let (mesh, parts) = convert(raw, g.frame, Scale::Factor(g.scale), None, path, limits)?;
         Ok(CarAsset {
             name: description::check_name(&description::default_name(path))?.to_owned(),
             mesh,
@@ -261,11 +266,13 @@ fn read_mesh(path: &Path, limits: &MeshLimits) -> Result<RawMesh, AssetError> {
 }
 
 /// Rotates into the car frame, scales to metres, puts the origin at the
-/// assumed centre of mass ([`crate::mesh::to_car_origin`]), validates.
+/// centre of mass (`centre`, in the mesh's coordinates, if the file gives
+/// it; else the assumed one, [`crate::mesh::to_car_origin`]), validates.
 fn convert(
     raw: RawMesh,
     frame: Frame,
     scale: Scale,
+    centre: Option<Vec3>,
     path: &Path,
     limits: &MeshLimits,
 ) -> Result<(RenderMesh, MeshParts), AssetError> {
@@ -286,7 +293,13 @@ fn convert(
         .iter()
         .map(|&p| frame.to_car(p) * factor)
         .collect();
-    crate::mesh::to_car_origin(&mut positions);
+    match centre {
+        Some(c) => {
+            let c = frame.to_car(c) * factor;
+            positions.iter_mut().for_each(|p| *p -= c);
+        }
+        None => crate::mesh::to_car_origin(&mut positions),
+    }
     let mesh =
         RenderMesh::new(positions, raw.triangles, limits).map_err(|source| AssetError::Mesh {
             path: path.to_path_buf(),

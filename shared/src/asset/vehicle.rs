@@ -1,14 +1,19 @@
-//! Trigger Rally `.vehicle` files: the body mesh, its scale and the mass.
+//! Trigger Rally `.vehicle` files: the body mesh, its scale, the mass and
+//! the centre of mass.
 //!
 //! Trigger Rally's car OBJs (fetched by `scripts/fetch-cars.sh`) are +Z up,
 //! +Y forward, +X right, in the units of the `.vehicle` file's body `scale`
 //! attribute (0.01 for centimetres, 0.445 for the Fox). This reads the body
 //! part's `model="..."` (resolved against the `.vehicle` file's folder), the
 //! first standalone `scale="..."` after it (`wheelscale` is not it) and
-//! `<genparams mass="...">`. It is a small attribute scan, not an XML
-//! parser: it reads nothing else (wheels, engine, clips are ignored).
+//! `<genparams mass="...">`, and the body part's `pos="x, y, z"`: where the
+//! body sits relative to the vehicle's origin, Trigger Rally's centre of
+//! mass. It is a small attribute scan, not an XML parser: it reads nothing
+//! else (wheels, engine, clips are ignored).
 
 use std::path::{Path, PathBuf};
+
+use glam::Vec3;
 
 use super::axis::{Axis, Frame};
 use super::AssetError;
@@ -38,6 +43,10 @@ pub struct VehicleFile {
     pub mass_kg: f32,
     /// Trigger Rally's frame: +Z up, +Y forward.
     pub frame: Frame,
+    /// The centre of mass in the scaled mesh's coordinates (Trigger Rally's
+    /// frame, metres): the vehicle's origin, where the body part's `pos`
+    /// puts the body mesh's origin. `None` if the part has no `pos`.
+    pub centre_of_mass: Option<Vec3>,
 }
 
 /// Trigger Rally's frame: +Z up, +Y forward (so +X is right).
@@ -76,12 +85,24 @@ pub fn parse_vehicle(text: &str, path: &Path) -> Result<VehicleFile, AssetError>
     if !(mass_kg.is_finite() && mass_kg > 0.0) {
         return Err(bad("mass must be positive"));
     }
+    // The body part's own `pos` (an attribute of the tag that names the
+    // model, not of the wheels inside the part).
+    let tag_at = text[..model_at].rfind('<').unwrap_or(0);
+    let tag_end = text[model_at..]
+        .find('>')
+        .map_or(text.len(), |e| model_at + e);
+    let tag = &text[tag_at..tag_end];
+    let centre_of_mass = match find_attr(tag, "pos") {
+        Some(at) => Some(-vector(&tag[at..]).ok_or_else(|| bad("pos is not three numbers"))?),
+        None => None,
+    };
     let dir = path.parent().unwrap_or(Path::new(""));
     Ok(VehicleFile {
         mesh: dir.join(model.trim()),
         scale,
         mass_kg,
         frame: TRIGGER_FRAME,
+        centre_of_mass,
     })
 }
 
@@ -111,6 +132,13 @@ fn number(s: &str) -> Option<f32> {
     attr_value(s)?.trim().parse().ok()
 }
 
+/// Three finite comma-separated numbers (`pos="x, y, z"`).
+fn vector(s: &str) -> Option<Vec3> {
+    let mut it = attr_value(s)?.split(',').map(|x| x.trim().parse::<f32>());
+    let v = Vec3::new(it.next()?.ok()?, it.next()?.ok()?, it.next()?.ok()?);
+    (it.next().is_none() && v.is_finite()).then_some(v)
+}
+
 #[cfg(test)]
 mod tests {
     #![allow(clippy::unwrap_used)]
@@ -129,6 +157,25 @@ mod tests {
         assert_eq!(v.mesh, Path::new("/cars/fox/fox_wrc.obj"));
         assert_eq!(v.frame.up(), Axis::PosZ);
         assert_eq!(v.frame.forward(), Axis::PosY);
+        // The body sits 0.2 m behind and 0.1 m above the vehicle's origin:
+        // the centre of mass is 0.2 m ahead of and 0.1 m below the body's.
+        assert_eq!(v.centre_of_mass, Some(Vec3::new(0.0, 0.2, -0.1)));
+    }
+
+    #[test]
+    fn the_centre_of_mass_is_the_body_part_s_own_pos() {
+        let p = Path::new("x.vehicle");
+        // No `pos` on the body: none (the loader assumes one); a wheel's
+        // `pos` inside the part is not the body's.
+        let text = r#"<genparams mass="900" /><part model="a.obj" scale="0.01">
+            <wheel pos="0.63, 1.24, -0.17" radius="0.3" /></part>"#;
+        assert_eq!(parse_vehicle(text, p).unwrap().centre_of_mass, None);
+        // After the model in the same tag.
+        let text = r#"<genparams mass="900" /><part model="a.obj" scale="0.01" pos="1, 2, 3">"#;
+        assert_eq!(
+            parse_vehicle(text, p).unwrap().centre_of_mass,
+            Some(Vec3::new(-1.0, -2.0, -3.0))
+        );
     }
 
     #[test]
@@ -149,6 +196,14 @@ mod tests {
             (
                 r#"<g mass="9" /><part model="a.obj" scale="abc">"#,
                 "number",
+            ),
+            (
+                r#"<g mass="9" /><part pos="0, 1" model="a.obj" scale="1">"#,
+                "pos",
+            ),
+            (
+                r#"<g mass="9" /><part pos="0, nan, 1" model="a.obj" scale="1">"#,
+                "pos",
             ),
         ] {
             match parse_vehicle(text, p) {

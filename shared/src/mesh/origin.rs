@@ -3,7 +3,12 @@
 //! the origin is the bounding box's centre in length and width, and
 //! [`CENTRE_OF_MASS_HEIGHT`] of the height above its bottom (about 0.45 m in
 //! a 1.45 m tall body). With the geometric centre instead, the wall's force
-//! on a bumper far below it pitched cars over their noses.
+//! on a bumper far below it pitched cars over their noses. A car file that
+//! gives its centre of mass (a description's `centre_of_mass`, a Trigger
+//! Rally body part's `pos`) is placed by that instead: Trigger Rally's sit
+//! at 9-16 % of the body's height, and with 30 % the Evo and Fox pitched
+//! over after head-on impacts above 100 km/h (the wall's push 6-16 cm
+//! below the assumed centre).
 
 use glam::Vec3;
 
