@@ -1,6 +1,7 @@
 //! The deformation model behaves as one physical body whatever the car's
 //! mass, and its contacts hold at any speed: crush does not depend on the
-//! mass (stiffness per unit mass), the dented collision hull neither lifts
+//! mass (stiffness per unit mass), no control point carries 20× another's
+//! mass at any level of detail, the dented collision hull neither lifts
 //! the car nor tips it over, and no control point passes through a wall or
 //! a post up to 300 km/h.
 
@@ -48,6 +49,31 @@ fn every_car() -> Vec<(String, RenderMesh, f32)> {
         .into_iter()
         .map(|c| (c.name, c.mesh, c.mass_kg))
         .collect()
+}
+
+/// Issue 7: "no point more than ~20× another's at any N", on every car.
+/// Each prism's mass is shared by its three surface corners; sharing each
+/// tetrahedron's mass among its own surface corners only (the split that
+/// gives one of them a whole tetrahedron) gave the Fox 23.7× and the Evo
+/// 22.5× at N = 1000.
+#[test]
+fn no_point_carries_twenty_times_another_s_mass_at_any_level_of_detail() {
+    for (name, mesh, mass_kg) in every_car() {
+        for n in [24, 60, 250, 1000] {
+            let cfg = CrashConfig {
+                control_points: n,
+                mass_kg,
+                ..CrashConfig::default()
+            };
+            let m = &crash_model(&mesh, &cfg).unwrap().control.mass;
+            let (lo, hi) = m
+                .iter()
+                .fold((f32::MAX, 0.0f32), |(lo, hi), &x| (lo.min(x), hi.max(x)));
+            let sum: f32 = m.iter().sum();
+            assert!((sum / mass_kg - 1.0).abs() < 1e-3, "{name} N={n}: {sum} kg");
+            assert!(hi / lo < 20.0, "{name} N={n}: masses {lo}..{hi} kg");
+        }
+    }
 }
 
 #[test]
