@@ -124,7 +124,7 @@ fn every_car_meets_the_crash_targets_with_one_material_table() {
 /// `scenes --quick` over every car: car-car vs wall, the slide and the
 /// rollover meet their targets.
 #[test]
-#[ignore = "issue 7 open: a rolled roof ends pushed up, not dented; the slide's front crush exceeds 2 cm; the Cordo bodies do not roll off the ramp"]
+#[ignore = "issue 7 open: no car rolls off the ramp (8-70°; roof crush positive on the Evos only); the slide's front moves 2.2-2.4 cm on five cars (target 2 cm); the Fox's car-car to wall crush ratio is 0.79"]
 fn every_car_meets_the_scene_targets() {
     let dir = tempfile::tempdir().unwrap();
     let v = lab(&["scenes", "--quick"], dir.path());
