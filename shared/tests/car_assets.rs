@@ -161,10 +161,10 @@ fn a_description_s_centre_of_mass_is_the_origin() {
     let assumed = load(GOOD);
     let (lo, hi) = assumed.mesh.bounds();
     assert!((-lo.y / (hi.y - lo.y) - 0.3).abs() < 1e-3, "{lo} {hi}");
-    // The mesh is +Z up, -Y forward, in centimetres: (0, -20, 10) is 20 cm
-    // ahead of (0, 0, 0) and 10 cm above it.
+    // The mesh is +Z up, -Y forward, in centimetres: (0, -20, 70) is 20 cm
+    // ahead of (0, 0, 60) and 10 cm above it.
     let at = |c: &str| load(&format!("{GOOD}centre_of_mass = {c}\n"));
-    let (zero, moved) = (at("[0, 0, 0]"), at("[0, -20, 10]"));
+    let (zero, moved) = (at("[0, 0, 60]"), at("[0, -20, 70]"));
     for (a, b) in zero.mesh.positions.iter().zip(&moved.mesh.positions) {
         assert!(
             (*a - *b - Vec3::new(0.2, 0.1, 0.0)).length() < 1e-4,
@@ -215,6 +215,11 @@ fn bad_descriptions_are_typed_errors() {
         (
             format!("{GOOD}centre_of_mass = [0, nan, 1]\n"),
             |e| matches!(e, AssetError::BadCentreOfMass(c) if c[1].is_nan()),
+        ),
+        // 8 m above a 1.9 m tall van.
+        (
+            format!("{GOOD}centre_of_mass = [0, 0, 1000]\n"),
+            |e| matches!(e, AssetError::CentreOfMassOutside(c) if c[2] == 1000.0),
         ),
         (GOOD.replace("scale = 0.01", "length_m = -4"), |e| {
             matches!(

@@ -49,6 +49,10 @@ pub enum AssetError {
     /// `centre_of_mass` has a NaN or infinite coordinate.
     #[error("centre_of_mass must be three finite numbers, not {0:?}")]
     BadCentreOfMass([f32; 3]),
+    /// The file's centre of mass (in its mesh's units and axes) lies outside
+    /// the mesh's bounding box: no body balances there.
+    #[error("the centre of mass {0:?} lies outside the mesh's bounding box")]
+    CentreOfMassOutside([f32; 3]),
     /// `scale` or `length_m` is NaN, infinite, zero or negative.
     #[error("{field} must be a positive finite number, not {value}")]
     BadScale {

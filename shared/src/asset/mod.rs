@@ -294,8 +294,12 @@ fn convert(
         .map(|&p| frame.to_car(p) * factor)
         .collect();
     match centre {
-        Some(c) => {
-            let c = frame.to_car(c) * factor;
+        Some(raw_c) => {
+            let c = frame.to_car(raw_c) * factor;
+            let (lo, hi) = crate::mesh::bounds(&positions);
+            if !(c.cmpge(lo).all() && c.cmple(hi).all()) {
+                return Err(AssetError::CentreOfMassOutside(raw_c.to_array()));
+            }
             positions.iter_mut().for_each(|p| *p -= c);
         }
         None => crate::mesh::to_car_origin(&mut positions),
