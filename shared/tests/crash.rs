@@ -197,29 +197,8 @@ fn misses(name: &str) -> Vec<String> {
     out
 }
 
-/// Targets that the model still misses on some cars (issue 7 stays open for
-/// them): the Cordo bodies keep 1.3 mm at 5 km/h (a front-bottom point). [`assert_targets`] enforces every other target on every
-/// car; the `*_meets_every_target` tests (run with `--ignored`) enforce all.
-const OPEN_TARGETS: [(&str, &str); 1] = [("cordo_", "5 km/h permanent displacement")];
-
+/// Every target of the table holds on `name`.
 fn assert_targets(name: &str) {
-    let m: Vec<String> = misses(name)
-        .into_iter()
-        .filter(|m| {
-            !OPEN_TARGETS
-                .iter()
-                .any(|(car, open)| name.starts_with(car) && m.contains(open))
-        })
-        .collect();
-    assert!(
-        m.is_empty(),
-        "{name} misses {} targets:\n  {}",
-        m.len(),
-        m.join("\n  ")
-    );
-}
-
-fn assert_every_target(name: &str) {
     let m = misses(name);
     assert!(
         m.is_empty(),
@@ -238,22 +217,6 @@ macro_rules! car_targets {
             }
         )*
     };
-}
-
-macro_rules! car_every_target {
-    ($($test:ident => $car:literal),* $(,)?) => {
-        $(
-            #[test]
-            #[ignore = "issue 7 open: the Cordo keeps 1.1-1.2 mm at 5 km/h"]
-            fn $test() {
-                assert_every_target($car);
-            }
-        )*
-    };
-}
-
-car_every_target! {
-    cordo_wrc_meets_every_target => "cordo_wrc",
 }
 
 car_targets! {

@@ -77,11 +77,11 @@ fn six_hundred_ticks_twice_give_identical_digests() {
 /// Golden digest of the default car's 50 km/h wall crash. If a change to
 /// the core moves any control point by one quantum, this fails: update the
 /// constant only for a change in results that is intended, and say so.
-const GOLDEN_CRASH_50: &str = "5947100976f2bdf3";
+const GOLDEN_CRASH_50: &str = "cf093e254ea9adab";
 
 /// Golden digest of the default car's skinned mesh (alpha 4, k 8) after that
 /// crash: the bits every client must rebuild.
-const GOLDEN_MESH_50: &str = "cced29e0f3a38684";
+const GOLDEN_MESH_50: &str = "17b023efdd01118a";
 
 // The simulation is deterministic per build (the server runs one binary);
 // glam's scalar-math build rounds differently inside rapier and parry, so the

@@ -15,12 +15,10 @@
 //! every lane ends with the bits the scalar code gives. The last one to three
 //! elements of a level take a four-lane step whose spare lanes write nothing.
 //!
-//! The plastic-flow check is batched the same way ([`flow_all`]): every
-//! element computes its strain norm in a lane, and only those past their
-//! elastic limit go on to the scalar rest of [`Tet::flow`] (`yield_to`) with
-//! their lane's edge vectors, norm and limit, the bits the scalar code has
-//! at that point. Flow reads positions and writes only its
-//! own element, so the order does not matter there.
+//! The plastic flow's strain norms are batched the same way
+//! ([`strain_norms`]): every element computes its norm in a lane, with the
+//! bits of the scalar [`Tet::strain`]; the flow itself (`prism_flow`) reads
+//! them, and only the few elements that yield go on to scalar code.
 
 use glam::Vec3;
 use wide::f32x4;
@@ -377,58 +375,27 @@ pub(super) fn project_all(
     }
 }
 
-/// Strain norms past the elastic limit, four elements at a time; the scalar
-/// [`Tet::flow`] for those (and for a leftover of fewer than four). Each
-/// element's flow reads the positions and writes only that element, so the
-/// order is free. No allocation.
-pub(super) fn flow_all(tets: &mut [Tet], pos: &[Vec3]) {
-    let mut quad = [0usize; 4];
-    let mut fill = 0;
-    for t in 0..tets.len() {
-        if tets[t].broken {
-            continue;
-        }
-        quad[fill] = t;
-        fill += 1;
-        if fill < 4 {
-            continue;
-        }
-        fill = 0;
-        let four = [
-            &tets[quad[0]],
-            &tets[quad[1]],
-            &tets[quad[2]],
-            &tets[quad[3]],
-        ];
-        let (past, ds, norm, limit) = past_limit4(four, pos);
-        if past == 0 {
-            continue;
-        }
-        let (norm, limit) = (norm.to_array(), limit.to_array());
-        let cols = [0, 1, 2].map(|c| (ds[c].x.to_array(), ds[c].y.to_array(), ds[c].z.to_array()));
-        for (l, &t) in quad.iter().enumerate() {
-            if past & (1 << l) != 0 {
-                // The lane's own edge vectors, norm and limit: the bits the
-                // scalar `Tet::flow` has when it yields.
-                let col = |c: usize| Vec3::new(cols[c].0[l], cols[c].1[l], cols[c].2[l]);
-                let ds = glam::Mat3::from_cols(col(0), col(1), col(2));
-                tets[t].yield_to(ds, norm[l], limit[l]);
-            }
-        }
+/// Every element's elastic Green strain norm at `pos` into `out` (one per
+/// element), four elements at a time, each lane with the bits of the scalar
+/// [`Tet::strain`]; the last one to three elements scalar. No allocation.
+pub(super) fn strain_norms(tets: &[Tet], pos: &[Vec3], out: &mut [f32]) {
+    let mut quads = tets.chunks_exact(4);
+    let mut outs = out.chunks_exact_mut(4);
+    for (four, o) in (&mut quads).zip(&mut outs) {
+        let four = [&four[0], &four[1], &four[2], &four[3]];
+        o.copy_from_slice(&norm4(four, pos).to_array());
     }
-    for &t in &quad[..fill] {
-        tets[t].flow(pos);
+    for (t, o) in quads.remainder().iter().zip(outs.into_remainder()) {
+        *o = t.strain(pos).1;
     }
 }
 
-/// Bit `l` set where element `l`'s elastic Green strain norm passes its
-/// elastic limit (the test at the top of [`Tet::flow`], same bits), with the
-/// edge vectors, the norms and the limits.
-fn past_limit4(four: [&Tet; 4], pos: &[Vec3]) -> (u32, [V3; 3], f32x4, f32x4) {
+/// Four elements' elastic Green strain norms (the scalar [`Tet::strain`]'s
+/// operations, lane by lane).
+fn norm4(four: [&Tet; 4], pos: &[Vec3]) -> f32x4 {
     let idx = node_indices(&four);
     let x = gather_all(pos, &idx);
-    let ds = [x[1].sub(x[0]), x[2].sub(x[0]), x[3].sub(x[0])];
-    let f = M3(ds).mul(&rest_inv(four));
+    let f = deformation(&x, &rest_inv(four));
     // e = (fᵀf − I)·0.5 (glam: `Mat3 - Mat3::IDENTITY`, then `* 0.5`;
     // subtracting the identity's zeros leaves those entries' bits as they are).
     let mut ftf = f.transpose().mul(&f);
@@ -442,8 +409,5 @@ fn past_limit4(four: [&Tet; 4], pos: &[Vec3]) -> (u32, [V3; 3], f32x4, f32x4) {
         ftf.0[1].scale(half),
         ftf.0[2].scale(half),
     ]);
-    let norm = e.frobenius2().sqrt();
-    let limit = lanes(|l| four[l].yield_strain)
-        + lanes(|l| four[l].hardening) * lanes(|l| four[l].plastic_strain);
-    (norm.simd_gt(limit).to_bitmask(), ds, norm, limit)
+    e.frobenius2().sqrt()
 }

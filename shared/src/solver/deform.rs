@@ -14,6 +14,7 @@ use glam::Vec3;
 use super::batch::{self, Levels};
 use super::material::{Material, MaterialId, MaterialTable};
 use super::params::{SimParams, SolverKind};
+use super::prism_flow;
 use super::tet::Tet;
 use crate::control::ControlMesh;
 
@@ -53,6 +54,11 @@ pub struct Deformable {
     /// The elements in an order that projects four at a time with the
     /// same result as index order (see `batch`).
     levels: Levels,
+    /// Where each prism's elements start (plus the end), for the plastic
+    /// flow (`prism_flow`).
+    prisms: Vec<u32>,
+    /// Scratch: each element's strain norm in this substep's flow.
+    norms: Vec<f32>,
     /// Highest angular frequency of any element at rest, rad/s.
     omega_max: f32,
 }
@@ -100,7 +106,9 @@ impl Deformable {
             .fold(0.0f32, f32::max)
             .sqrt();
         let levels = Levels::new(&tets, pos.len());
+        let prisms = prism_flow::prism_starts(&tets, n);
         Ok(Self {
+            prisms,
             rest: cm.rest.clone(),
             levels,
             prev: pos.clone(),
@@ -110,6 +118,7 @@ impl Deformable {
             inv_mass,
             max_deviation: vec![params.max_deviation_m; n],
             lambda: vec![[0.0; 2]; tets.len()],
+            norms: vec![0.0; tets.len()],
             tets,
             omega_max,
         })
@@ -261,7 +270,8 @@ impl Deformable {
                 clamped = true;
             }
         }
-        batch::flow_all(&mut self.tets, &self.pos);
+        batch::strain_norms(&self.tets, &self.pos, &mut self.norms);
+        prism_flow::flow_prisms(&mut self.tets, &self.norms, &self.prisms, &self.pos);
         // Damping per second: the same decay per tick at any substep count.
         let keep = libm::expf(-params.damping_per_s * h);
         for i in 0..n {

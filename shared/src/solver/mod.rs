@@ -5,7 +5,8 @@
 //! compliance from the material's specific modulus and the element's mass
 //! (a reduced finite-element model: refining the control mesh converges, no
 //! constant depends on the level of detail). Each element is elastic up to
-//! its material's yield strain; beyond it the rest shape flows (plastic, with
+//! its material's yield strain; beyond it, once the prism it splits is past
+//! its limit too (`prism_flow`), the rest shape flows (plastic, with
 //! hardening), and past an optional break strain it fails. Every point may
 //! deviate at most a set distance from its rest position. Everything runs in the car's local frame
 //! with the core fixed; the world ([`crate::world`]) adds contacts between the
@@ -17,6 +18,7 @@ mod batch;
 mod deform;
 mod material;
 mod params;
+mod prism_flow;
 mod tet;
 
 pub use deform::{DeformError, Deformable};

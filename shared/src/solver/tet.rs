@@ -195,20 +195,38 @@ impl Tet {
         }
     }
 
-    /// Plastic flow and breaking for the nodes' positions `pos`.
+    /// Plastic flow and breaking for the nodes' positions `pos`, judged on
+    /// this element alone (the world judges it with its prism:
+    /// `prism_flow`).
     pub fn flow(&mut self, pos: &[Vec3]) {
-        let x = self.nodes.map(|i| pos[i as usize]);
-        let ds = edges(x);
+        let (ds, norm) = self.strain(pos);
+        let limit = self.limit();
+        if !above(norm, limit) {
+            return;
+        }
+        self.yield_to(ds, norm, limit);
+    }
+
+    /// The current edge vectors at the nodes' positions `pos`, and the
+    /// Frobenius norm of the elastic Green strain `(FᵀF − I)/2`.
+    pub fn strain(&self, pos: &[Vec3]) -> (Mat3, f32) {
+        let ds = self.edges_at(pos);
         let f = ds * self.rest_inv;
         let e = (f.transpose() * f - Mat3::IDENTITY) * 0.5;
         let norm =
             (e.x_axis.length_squared() + e.y_axis.length_squared() + e.z_axis.length_squared())
                 .sqrt();
-        let limit = self.yield_strain + self.hardening * self.plastic_strain;
-        if !above(norm, limit) {
-            return;
-        }
-        self.yield_to(ds, norm, limit);
+        (ds, norm)
+    }
+
+    /// The current edge vectors from node 0 at the nodes' positions `pos`.
+    pub fn edges_at(&self, pos: &[Vec3]) -> Mat3 {
+        edges(self.nodes.map(|i| pos[i as usize]))
+    }
+
+    /// The elastic limit now: the yield strain raised by hardening.
+    pub fn limit(&self) -> f32 {
+        self.yield_strain + self.hardening * self.plastic_strain
     }
 
     /// The rest of [`Tet::flow`] once the strain norm `norm` of the current

@@ -1,0 +1,172 @@
+//! Plastic flow gated by the prism: an element yields only when the prism
+//! it splits (one surface triangle over its inner-layer copy) is itself past
+//! its elastic limit, on the mean strain of its elements weighted by their
+//! rest volumes (the elastic strain is measured on the plastic rest shape,
+//! so its volume is the measure; weighting by the elements' fixed masses
+//! instead gave one irregular run in 40 of a speed sweep, the Fox at
+//! N = 1000 crushing 0.366 m at 56 km/h between 0.400 and 0.430).
+//!
+//! The three tetrahedra of a prism are an artefact of the split: the one
+//! with a single surface corner over the small inner triangle (the layer
+//! lies at 30 % of the distance to the core) is a sliver whose strain per
+//! millimetre of its surface corner's travel is several times its
+//! siblings'. Judged alone it yielded where the structure around it was
+//! far inside its elastic range: on the Cordo WRC at 5 km/h one such
+//! element (a twelfth of its prism's volume) kept 1.1 mm of permanent
+//! displacement, over issue 7's 1 mm. Judged with its prism, nothing
+//! yields below the prism's own limit; once a prism is past it, each
+//! element flows by its own excess, as before.
+
+use glam::Vec3;
+
+use super::tet::Tet;
+
+/// Elements per prism (fewer where one was degenerate).
+const PRISM_ELEMENTS: usize = 3;
+
+/// The prisms of `tets` (over `points` control points; inner node
+/// `points + i` stands under surface point `i`): consecutive runs of
+/// elements over the same surface triangle, as start indices, plus the end.
+pub(super) fn prism_starts(tets: &[Tet], points: usize) -> Vec<u32> {
+    // Every element of a prism has all three of its surface corners among
+    // its nodes, so the set of its nodes' surface indices names the prism.
+    let key = |t: &Tet| {
+        let mut s = t.nodes.map(|i| i as usize % points.max(1));
+        s.sort_unstable();
+        let mut k = [usize::MAX; 4];
+        let mut len = 0;
+        for i in s {
+            if len == 0 || k[len - 1] != i {
+                k[len] = i;
+                len += 1;
+            }
+        }
+        k
+    };
+    // A run ends where the triangle changes, and after three elements.
+    let mut starts = Vec::new();
+    for i in 0..tets.len() {
+        let run = starts.last().map_or(usize::MAX, |&s| i - s as usize);
+        if run >= PRISM_ELEMENTS || key(&tets[i - 1]) != key(&tets[i]) {
+            starts.push(i as u32);
+        }
+    }
+    starts.push(tets.len() as u32);
+    starts
+}
+
+/// Plastic flow of the unbroken elements (strain norms `norms` from
+/// `batch::strain_norms` at `pos`) of every prism (`starts` from
+/// [`prism_starts`]) whose mean strain passes its mean limit, both weighted
+/// by the elements' rest volumes: each of its elements past its own limit
+/// flows by its own excess. Writes only the elements; no allocation.
+pub(super) fn flow_prisms(tets: &mut [Tet], norms: &[f32], starts: &[u32], pos: &[Vec3]) {
+    for w in starts.windows(2) {
+        let range = w[0] as usize..w[1] as usize;
+        let (mut strain_sum, mut limit_sum) = (0.0f32, 0.0f32);
+        for (t, &e) in tets[range.clone()].iter().zip(&norms[range.clone()]) {
+            if !t.broken {
+                // Six times the volume of the current (plastic) rest shape,
+                // on which the elastic strain is measured.
+                let v = t.rest.determinant();
+                strain_sum += v * e;
+                limit_sum += v * t.limit();
+            }
+        }
+        // The same weights on both sides: the means compare as the sums do
+        // (and a NaN strain yields nothing, as in `Tet::flow`).
+        if strain_sum > limit_sum {
+            for (t, &e) in tets[range.clone()].iter_mut().zip(&norms[range]) {
+                let own = t.limit();
+                if !t.broken && e > own {
+                    t.yield_to(t.edges_at(pos), e, own);
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::batch::strain_norms;
+    use super::super::material::Material;
+    use super::*;
+
+    /// One prism as the control mesh splits it: surface triangle 0, 1, 2
+    /// over its inner copy 3, 4, 5, 30 % of the way to `core`.
+    fn prism(core: Vec3) -> (Vec<Vec3>, Vec<Tet>, Vec<f32>) {
+        let surface = [
+            Vec3::ZERO,
+            Vec3::new(0.6, 0.0, 0.0),
+            Vec3::new(0.0, 0.0, 0.6),
+        ];
+        let mut pos = surface.to_vec();
+        pos.extend(surface.map(|p| core + (p - core) * 0.3));
+        let mut tets = Vec::new();
+        let mut mass = Vec::new();
+        for nodes in [[0, 1, 2, 5], [0, 1, 4, 5], [0, 3, 4, 5]] {
+            let x = nodes.map(|i: u32| pos[i as usize]);
+            let vol = (x[1] - x[0]).cross(x[2] - x[0]).dot(x[3] - x[0]) / 6.0;
+            let nodes = if vol > 0.0 {
+                nodes
+            } else {
+                [nodes[0], nodes[2], nodes[1], nodes[3]]
+            };
+            let x = nodes.map(|i| pos[i as usize]);
+            let m = 1000.0 * vol.abs();
+            tets.push(Tet::new(nodes, x, m, &Material::STEEL).unwrap());
+            mass.push(m);
+        }
+        (pos, tets, mass)
+    }
+
+    fn flow(tets: &mut [Tet], pos: &[Vec3]) {
+        let mut norms = vec![0.0; tets.len()];
+        strain_norms(tets, pos, &mut norms);
+        let starts = prism_starts(tets, 3);
+        assert_eq!(starts, [0, 3], "one prism of three elements");
+        flow_prisms(tets, &norms, &starts, pos);
+    }
+
+    #[test]
+    fn a_sliver_past_its_limit_does_not_flow_while_its_prism_holds() {
+        // A triangle seen at a grazing angle from the core (as a floor
+        // triangle at a car's front corner is): the element with one
+        // surface corner is a sliver, under a tenth of the prism.
+        let (mut pos, mut tets, mass) = prism(Vec3::new(1.0, -0.1, 0.0));
+        // Its surface corner is pushed 12 mm, its neighbours are not.
+        pos[0].y += 0.012;
+        let sliver = (tets.iter())
+            .position(|t| t.nodes.iter().filter(|&&i| i < 3).count() == 1)
+            .unwrap();
+        assert!(mass[sliver] < 0.1 * mass.iter().sum::<f32>());
+        let strains: Vec<f32> = tets.iter().map(|t| t.strain(&pos).1).collect();
+        assert!(
+            strains[sliver] > Material::STEEL.yield_strain,
+            "{strains:?}"
+        );
+        let mean =
+            (strains.iter().zip(&mass)).map(|(e, m)| e * m).sum::<f32>() / mass.iter().sum::<f32>();
+        assert!(
+            mean < Material::STEEL.yield_strain,
+            "the prism holds: {mean}"
+        );
+        flow(&mut tets, &pos);
+        assert!(tets.iter().all(|t| t.plastic_strain == 0.0));
+        // Judged alone, it would have kept a dent.
+        tets[sliver].flow(&pos);
+        assert!(tets[sliver].plastic_strain > 0.0);
+    }
+
+    #[test]
+    fn a_crushed_prism_flows_in_every_element() {
+        let (mut pos, mut tets, _) = prism(Vec3::new(0.0, -1.0, 0.0));
+        for p in &mut pos[..3] {
+            p.y -= 0.4;
+        }
+        flow(&mut tets, &pos);
+        for t in &tets {
+            assert!(t.plastic_strain > 0.0, "{:?} did not flow", t.nodes);
+        }
+    }
+}
