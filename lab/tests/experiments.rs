@@ -67,7 +67,7 @@ fn exists(dir: &Path, files: &[&str]) {
 }
 
 #[test]
-#[ignore = "issue 7 open: the N = 250 reference is 6.8 mm from its 2x time resolution (target 5 mm); the Cordo keeps 1.1-1.2 mm at 5 km/h; peak deceleration spreads across N"]
+#[ignore = "issue 7 open: the skinned error does not fall as N grows (--quick on the Cordo WRC: 89 mm at N = 12, 139 mm at N = 24, 56 mm at N = 60) and is 1.3-2.8x the skinning floor (target 1.5x)"]
 fn tradeoff_quick_on_a_real_car() {
     let dir = tempfile::tempdir().unwrap();
     let v = run("tradeoff", dir.path());
@@ -161,7 +161,6 @@ fn scaling_quick_on_a_real_car() {
 }
 
 #[test]
-#[ignore = "issue 7 open: the N = 250 reference is 6.8 mm from its 2x time resolution (target 5 mm); the Cordo keeps 1.1-1.2 mm at 5 km/h; peak deceleration spreads across N"]
 fn crush_quick_on_a_real_car() {
     let dir = tempfile::tempdir().unwrap();
     let v = run("crush", dir.path());
@@ -187,7 +186,6 @@ fn crush_quick_on_a_real_car() {
 }
 
 #[test]
-#[ignore = "issue 7 open: the N = 250 reference is 6.8 mm from its 2x time resolution (target 5 mm); the Cordo keeps 1.1-1.2 mm at 5 km/h; peak deceleration spreads across N"]
 fn lod_quick_on_a_real_car() {
     let dir = tempfile::tempdir().unwrap();
     let v = run_with("lod", dir.path(), &["--budget-mm", "25,50,1000"]);

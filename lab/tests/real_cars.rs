@@ -98,7 +98,7 @@ fn lab(args: &[&str], out: &std::path::Path) -> serde_json::Value {
 /// `crush --quick` over the embedded car and every cached Trigger Rally car
 /// (one material table): every car meets every target.
 #[test]
-#[ignore = "issue 7 open: crush and peak deceleration spread across N (lod_crush_5pct, decel_10pct), the Cordo keeps 1.1-1.2 mm at 5 km/h"]
+#[ignore = "issue 7 open: crush and peak deceleration spread across N on the default car and the Evo (lod_crush_5pct, decel_10pct); the Fox's Campbell b0 is 1.4 km/h over the quick sweep's five speeds (5.8 km/h over the full sweep)"]
 fn every_car_meets_the_crash_targets_with_one_material_table() {
     let dir = tempfile::tempdir().unwrap();
     let v = lab(&["crush", "--quick"], dir.path());
@@ -124,7 +124,7 @@ fn every_car_meets_the_crash_targets_with_one_material_table() {
 /// `scenes --quick` over every car: car-car vs wall, the slide and the
 /// rollover meet their targets.
 #[test]
-#[ignore = "issue 7 open: no car rolls off the ramp (8-70°; roof crush positive on the Evos only); the slide's front moves 2.2-2.4 cm on five cars (target 2 cm); the Fox's car-car to wall crush ratio is 0.79"]
+#[ignore = "issue 7 open: only the default car rolls off the ramp, and its roof crush is negative (positive on the Evos only); the slide's front moves over 2 cm on five cars (target 2 cm); the car-car to wall crush ratio is below 0.8 on the Fox and two Evos"]
 fn every_car_meets_the_scene_targets() {
     let dir = tempfile::tempdir().unwrap();
     let v = lab(&["scenes", "--quick"], dir.path());
