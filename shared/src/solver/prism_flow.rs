@@ -8,11 +8,11 @@
 //!
 //! The three tetrahedra of a prism are an artefact of the split: the one
 //! with a single surface corner over the small inner triangle (the layer
-//! lies at 30 % of the distance to the core) is a sliver whose strain per
+//! lies at 30 % of the distance to the core) can be a sliver whose strain per
 //! millimetre of its surface corner's travel is several times its
 //! siblings'. Judged alone it yielded where the structure around it was
 //! far inside its elastic range: on the Cordo WRC at 5 km/h one such
-//! element (a twelfth of its prism's volume) kept 1.1 mm of permanent
+//! element (a fifteenth of its prism's volume) kept 1.1 mm of permanent
 //! displacement, over issue 7's 1 mm. Judged with its prism, nothing
 //! yields below the prism's own limit; once a prism is past it, each
 //! element flows by its own excess, as before.
