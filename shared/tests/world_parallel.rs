@@ -1,7 +1,8 @@
 //! Islands solved on 1, 2 and 4 threads give bit-identical worlds, tick by
 //! tick, in a scene with several islands: cars crashing into their own
 //! walls, two cars crashing into each other (one island of two), a car
-//! driving about and a parked car that sleeps.
+//! driving about and a parked car that sleeps; several cars' hulls are
+//! rebuilt in the same tick.
 
 #![allow(clippy::unwrap_used)] // tests unwrap what they set up
 
@@ -74,6 +75,7 @@ fn run(threads: usize) -> Vec<u64> {
     .unwrap();
     let mut out = Vec::new();
     let mut crashed_together = false;
+    let mut hulls_together = 0;
     for t in 0..TICKS {
         let input = CarInput {
             throttle: 0.6,
@@ -82,12 +84,18 @@ fn run(threads: usize) -> Vec<u64> {
         };
         let stats = w.step(&[(driver, input)]);
         crashed_together |= stats.deforming_cars >= 4 && stats.contacts > 0;
+        hulls_together = hulls_together.max(stats.hulls_rebuilt);
         out.push(w.full_digest().0);
     }
     // The scene does exercise several islands deforming at once, in contact.
     assert!(
         crashed_together,
         "no tick had 4 cars deforming and a contact"
+    );
+    // ... and several hulls rebuilt in one tick (built on the threads).
+    assert!(
+        hulls_together >= 3,
+        "at most {hulls_together} hulls per tick"
     );
     out
 }

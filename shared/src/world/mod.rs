@@ -24,6 +24,7 @@ mod error;
 mod input;
 mod motion;
 mod obstacle;
+mod par_map;
 mod sim_world;
 mod step;
 

@@ -10,6 +10,7 @@ use super::car::Car;
 use super::contact::{self, Target};
 use super::input::CarInput;
 use super::motion::Motion;
+use super::par_map::par_map;
 use super::sim_world::{CarId, ContactImpulse, World, KIND_CAR, KIND_OBSTACLE};
 
 /// Largest control-point movement before a car's collision hull is rebuilt, m.
@@ -64,7 +65,8 @@ impl World {
     ///    body is awake, after the contacts' impulses (so that brakes and
     ///    tyre friction hold a resting contact's steady push);
     /// 6. rigid bodies: one rapier step;
-    /// 7. hulls: rebuild collision hulls that the points have left;
+    /// 7. hulls: rebuild collision hulls that the points have left (built
+    ///    on up to [`World::threads`] threads, applied in car order);
     /// 8. damage: quantise, record changes, put settled cars to sleep.
     pub fn step(&mut self, inputs: &[(CarId, CarInput)]) -> TickStats {
         let mut stats = TickStats::default();
@@ -150,8 +152,10 @@ impl World {
         self.physics.step();
         self.queries_stale = false;
 
-        // 7. hulls
-        for car in &mut self.cars {
+        // 7. hulls: chosen and applied in car order, built on the world's
+        // threads (each hull is a function of its points alone).
+        let mut rebuild: Vec<(usize, Vec<Vec3>)> = Vec::new();
+        for (i, car) in self.cars.iter_mut().enumerate() {
             car.hull_age = car.hull_age.saturating_add(1);
             // While a car is being crushed its hull is rebuilt every few
             // ticks; once the contact ends, at once.
@@ -182,7 +186,14 @@ impl World {
                 .iter()
                 .map(|p| Vec3::new(p.x, p.y.max(floor), p.z))
                 .collect();
-            if let Some(hull) = SharedShape::convex_hull(&shape) {
+            rebuild.push((i, shape));
+        }
+        let hulls = par_map(&rebuild, self.threads, |(_, shape)| {
+            SharedShape::convex_hull(shape)
+        });
+        for ((i, _), hull) in rebuild.iter().zip(hulls) {
+            let car = &mut self.cars[*i];
+            if let Some(hull) = hull {
                 self.physics.colliders[car.collider].set_shape(hull);
                 car.hull_points.copy_from_slice(car.deform.positions());
                 car.hull_age = 0;
