@@ -265,7 +265,7 @@ fn same_crash_same_digest() {
 /// along a wall at 60 km/h and 10° dents the side and leaves the front
 /// within 2 cm; a rollover off a ramp dents the roof and stays finite.
 #[test]
-#[ignore = "issue 7 open: the slide's front moves 2.3 cm (target 2 cm); the car rolls off the ramp (178°) but its roof crush is -2.8 cm"]
+#[ignore = "issue 7 open: the slide's front moves 2.3 cm (target 2 cm); the car rolls off the ramp (179°) but its roof crush is -2.2 cm"]
 fn paper_scenes_on_the_default_car() {
     let mesh = default_car();
     let cfg = |v: f32| CrashConfig {

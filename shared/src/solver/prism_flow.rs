@@ -14,8 +14,9 @@
 //! far inside its elastic range: on the Cordo WRC at 5 km/h one such
 //! element (a fifteenth of its prism's volume) kept 1.1 mm of permanent
 //! displacement, over issue 7's 1 mm. Judged with its prism, nothing
-//! yields below the prism's own limit; once a prism is past it, each
-//! element flows by its own excess, as before.
+//! yields below the prism's own limit unless it is strained past twice its
+//! own ([`OVERSTRAIN`]); once a prism is past it, each element flows by its
+//! own excess, as before.
 
 use glam::Vec3;
 
@@ -23,6 +24,15 @@ use super::tet::Tet;
 
 /// Elements per prism (fewer where one was degenerate).
 const PRISM_ELEMENTS: usize = 3;
+
+/// An element strained past this many times its own limit yields whatever
+/// its prism does. Held elastic beyond that, an element stores four times
+/// the elastic energy density of its limit, and the structure's large
+/// corrections of it passed energy into the contacts: the Cordo WRC left a
+/// 150 km/h wall with 1.64 times its impact energy at the 1/60 s tick
+/// (`crumple-lab stability --car`), and is clean with the cap (at 1.5, 2
+/// and 3 alike; the crush figures of every car within 1 % of each other).
+const OVERSTRAIN: f32 = 2.0;
 
 /// The prisms of `tets` (over `points` control points; inner node
 /// `points + i` stands under surface point `i`): consecutive runs of
@@ -59,7 +69,9 @@ pub(super) fn prism_starts(tets: &[Tet], points: usize) -> Vec<u32> {
 /// `batch::strain_norms` at `pos`) of every prism (`starts` from
 /// [`prism_starts`]) whose mean strain passes its mean limit, both weighted
 /// by the elements' rest volumes: each of its elements past its own limit
-/// flows by its own excess. Writes only the elements; no allocation.
+/// flows by its own excess (and an element past [`OVERSTRAIN`] times its
+/// limit flows whatever its prism does). Writes only the elements; no
+/// allocation.
 pub(super) fn flow_prisms(tets: &mut [Tet], norms: &[f32], starts: &[u32], pos: &[Vec3]) {
     for w in starts.windows(2) {
         let range = w[0] as usize..w[1] as usize;
@@ -75,12 +87,11 @@ pub(super) fn flow_prisms(tets: &mut [Tet], norms: &[f32], starts: &[u32], pos: 
         }
         // The same weights on both sides: the means compare as the sums do
         // (and a NaN strain yields nothing, as in `Tet::flow`).
-        if strain_sum > limit_sum {
-            for (t, &e) in tets[range.clone()].iter_mut().zip(&norms[range]) {
-                let own = t.limit();
-                if !t.broken && e > own {
-                    t.yield_to(t.edges_at(pos), e, own);
-                }
+        let prism_yields = strain_sum > limit_sum;
+        for (t, &e) in tets[range.clone()].iter_mut().zip(&norms[range]) {
+            let own = t.limit();
+            if !t.broken && e > own && (prism_yields || e > OVERSTRAIN * own) {
+                t.yield_to(t.edges_at(pos), e, own);
             }
         }
     }
@@ -156,6 +167,25 @@ mod tests {
         // Judged alone, it would have kept a dent.
         tets[sliver].flow(&pos);
         assert!(tets[sliver].plastic_strain > 0.0);
+    }
+
+    #[test]
+    fn a_sliver_past_twice_its_limit_flows_whatever_its_prism_does() {
+        let (mut pos, mut tets, mass) = prism(Vec3::new(1.0, -0.1, 0.0));
+        pos[0].y += 0.016;
+        let strains: Vec<f32> = tets.iter().map(|t| t.strain(&pos).1).collect();
+        let sliver = (tets.iter())
+            .position(|t| t.nodes.iter().filter(|&&i| i < 3).count() == 1)
+            .unwrap();
+        let limit = Material::STEEL.yield_strain;
+        assert!(strains[sliver] > OVERSTRAIN * limit, "{strains:?}");
+        let mean =
+            (strains.iter().zip(&mass)).map(|(e, m)| e * m).sum::<f32>() / mass.iter().sum::<f32>();
+        assert!(mean < limit, "the prism holds: {mean}");
+        flow(&mut tets, &pos);
+        for (k, t) in tets.iter().enumerate() {
+            assert_eq!(t.plastic_strain > 0.0, k == sliver, "{k}: {strains:?}");
+        }
     }
 
     #[test]
