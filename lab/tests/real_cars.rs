@@ -98,7 +98,7 @@ fn lab(args: &[&str], out: &std::path::Path) -> serde_json::Value {
 /// `crush --quick` over the embedded car and every cached Trigger Rally car
 /// (one material table): every car meets every target.
 #[test]
-#[ignore = "issue 7 open: crush and peak deceleration spread across N on the default car and the Evo (lod_crush_5pct, decel_10pct); the Fox's Campbell b0 is 1.4 km/h over the quick sweep's five speeds (5.8 km/h over the full sweep)"]
+#[ignore = "issue 7 open: crush and peak deceleration spread across N on the default car and the Evo (lod_crush_5pct, decel_10pct); the Fox's Campbell b0 is 1.8 km/h over the quick sweep's five speeds (5.9 km/h over the full sweep)"]
 fn every_car_meets_the_crash_targets_with_one_material_table() {
     let dir = tempfile::tempdir().unwrap();
     let v = lab(&["crush", "--quick"], dir.path());
