@@ -72,7 +72,7 @@ fn a_thousand_random_crashes_stay_finite_and_bounded() {
 /// the engine's work, no rebound faster than the impact, no point at the
 /// clamp below 80 km/h.
 #[test]
-#[ignore = "issue 7 open: 4 of 1000 seeds fail: 163, 271, 545 (a point reaches the deviation clamp at 67-78 km/h on a post or box corner) and 400 (the 12-point model at 300 km/h, spinning at 25-40 rad/s against its obstacle, leaves with 1.72x the starting energy; 271 and 545 only with the per-element flow)"]
+#[ignore = "issue 7 open: 4 of 1000 seeds fail: 163, 271, 545 (a point reaches the deviation clamp at 67-78 km/h on a post or box corner) and 400 (the 12-point model at 300 km/h, spinning at 25-40 rad/s against its obstacle, leaves with 1.84x the starting energy); with the per-element flow only 271 and 545 failed"]
 fn a_thousand_random_crashes_conserve_energy() {
     let failures = run_scenes();
     assert!(
