@@ -42,6 +42,9 @@ pub struct ControlMesh {
     pub tets: Vec<[u32; 4]>,
     /// Mass of each tetrahedron, kg.
     pub tet_mass: Vec<f32>,
+    /// The prism each tetrahedron splits: the index of its surface triangle
+    /// in [`ControlMesh::triangles`] (a prism's elements are consecutive).
+    pub tet_prism: Vec<u32>,
     /// Surface triangles over the control points (outward winding).
     pub triangles: Vec<[u32; 3]>,
     /// Unique surface edges `(a, b)` with `a < b`, ascending.
@@ -75,8 +78,9 @@ impl ControlMesh {
         let edges = topology::edges(&triangles, &rest);
         let inner = tetra::inner_layer(&rest, core);
         let nodes: Vec<Vec3> = rest.iter().chain(&inner).copied().collect();
-        let tets = tetra::tetrahedra(&triangles, rest.len() as u32, &nodes);
-        let (mass, tet_mass) = tetra::masses(&tets, rest.len(), &nodes, params.total_mass_kg);
+        let (tets, tet_prism) = tetra::tetrahedra(&triangles, rest.len() as u32, &nodes);
+        let (mass, tet_mass) =
+            tetra::masses(&tets, &tet_prism, &triangles, &nodes, params.total_mass_kg);
         let area = triangles
             .iter()
             .map(|t| {
@@ -91,6 +95,7 @@ impl ControlMesh {
             mass,
             tets,
             tet_mass,
+            tet_prism,
             triangles,
             edges,
             area,

@@ -30,10 +30,16 @@ pub(super) fn signed_volume(a: Vec3, b: Vec3, c: Vec3, d: Vec3) -> f64 {
 }
 
 /// The shell's tetrahedra over `triangles` of `n` surface points, with the
-/// positions of all `2n` nodes (surface, then inner) in `nodes`.
-pub(super) fn tetrahedra(triangles: &[[u32; 3]], n: u32, nodes: &[Vec3]) -> Vec<[u32; 4]> {
+/// positions of all `2n` nodes (surface, then inner) in `nodes`, and the
+/// prism (triangle index) each one splits.
+pub(super) fn tetrahedra(
+    triangles: &[[u32; 3]],
+    n: u32,
+    nodes: &[Vec3],
+) -> (Vec<[u32; 4]>, Vec<u32>) {
     let mut out = Vec::with_capacity(triangles.len() * 3);
-    for t in triangles {
+    let mut prism = Vec::with_capacity(triangles.len() * 3);
+    for (k, t) in triangles.iter().enumerate() {
         let mut s = *t;
         s.sort_unstable();
         let [a, b, c] = s;
@@ -49,9 +55,10 @@ pub(super) fn tetrahedra(triangles: &[[u32; 3]], n: u32, nodes: &[Vec3]) -> Vec<
             } else {
                 [tet[0], tet[2], tet[1], tet[3]]
             });
+            prism.push(k as u32);
         }
     }
-    out
+    (out, prism)
 }
 
 /// Mass of every surface point: the shell's density (`total_kg` over its
@@ -66,10 +73,12 @@ pub(super) fn tetrahedra(triangles: &[[u32; 3]], n: u32, nodes: &[Vec3]) -> Vec<
 /// tetrahedron's mass.
 pub(super) fn masses(
     tets: &[[u32; 4]],
-    n: usize,
+    prism: &[u32],
+    triangles: &[[u32; 3]],
     nodes: &[Vec3],
     total_kg: f32,
 ) -> (Vec<f32>, Vec<f32>) {
+    let n = nodes.len() / 2;
     let vols: Vec<f64> = tets
         .iter()
         .map(|t| {
@@ -80,14 +89,9 @@ pub(super) fn masses(
     let total_vol: f64 = vols.iter().sum();
     let rho = f64::from(total_kg) / total_vol.max(1e-12);
     let mut point = vec![0.0f64; n];
-    for (t, v) in tets.iter().zip(&vols) {
-        // The prism's surface triangle: the nodes' surface indices
-        // (inner node `n + i` stands under surface point `i`).
-        let mut surface: Vec<usize> = t.iter().map(|&i| i as usize % n.max(1)).collect();
-        surface.sort_unstable();
-        surface.dedup();
-        for &i in &surface {
-            point[i] += rho * v / surface.len() as f64;
+    for (&k, v) in prism.iter().zip(&vols) {
+        for &i in &triangles[k as usize] {
+            point[i as usize] += rho * v / 3.0;
         }
     }
     // A point that no element reaches still needs a finite mass.

@@ -86,27 +86,28 @@ impl Deformable {
         let pos = cm.nodes();
         let mut inv_mass: Vec<f32> = cm.mass.iter().map(|m| 1.0 / m).collect();
         inv_mass.resize(pos.len(), 0.0);
-        let tets: Vec<Tet> = cm
+        let (tets, prism): (Vec<Tet>, Vec<u32>) = cm
             .tets
             .iter()
             .zip(&cm.tet_mass)
-            .filter_map(|(nodes, &mass)| {
+            .zip(&cm.tet_prism)
+            .filter_map(|((nodes, &mass), &prism)| {
                 let corners: Vec<&Material> = nodes
                     .iter()
                     .filter(|&&i| (i as usize) < n)
                     .map(|&i| table.get(materials[i as usize]))
                     .collect();
                 let x = nodes.map(|i| pos[i as usize]);
-                Tet::new(*nodes, x, mass, &Material::mean(&corners))
+                Tet::new(*nodes, x, mass, &Material::mean(&corners)).map(|t| (t, prism))
             })
-            .collect();
+            .unzip();
         let omega_max = tets
             .iter()
             .map(|t| t.omega_squared(t.nodes.map(|i| inv_mass[i as usize])))
             .fold(0.0f32, f32::max)
             .sqrt();
         let levels = Levels::new(&tets, pos.len());
-        let prisms = prism_flow::prism_starts(&tets, n);
+        let prisms = prism_flow::prism_starts(&prism);
         Ok(Self {
             prisms,
             rest: cm.rest.clone(),

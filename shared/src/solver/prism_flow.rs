@@ -22,11 +22,8 @@ use glam::Vec3;
 
 use super::tet::Tet;
 
-/// Elements per prism (fewer where one was degenerate).
-const PRISM_ELEMENTS: usize = 3;
-
 /// An element strained past this many times its own limit yields whatever
-/// its prism does. Held elastic beyond that, an element stores four times
+/// its prism does. Held elastic beyond that, an element stores over four times
 /// the elastic energy density of its limit, and the structure's large
 /// corrections of it passed energy into the contacts: the Cordo WRC left a
 /// 150 km/h wall with 1.64 times its impact energy at the 1/60 s tick
@@ -34,34 +31,15 @@ const PRISM_ELEMENTS: usize = 3;
 /// and 3 alike; the crush figures of every car within 1 % of each other).
 const OVERSTRAIN: f32 = 2.0;
 
-/// The prisms of `tets` (over `points` control points; inner node
-/// `points + i` stands under surface point `i`): consecutive runs of
-/// elements over the same surface triangle, as start indices, plus the end.
-pub(super) fn prism_starts(tets: &[Tet], points: usize) -> Vec<u32> {
-    // Every element of a prism has all three of its surface corners among
-    // its nodes, so the set of its nodes' surface indices names the prism.
-    let key = |t: &Tet| {
-        let mut s = t.nodes.map(|i| i as usize % points.max(1));
-        s.sort_unstable();
-        let mut k = [usize::MAX; 4];
-        let mut len = 0;
-        for i in s {
-            if len == 0 || k[len - 1] != i {
-                k[len] = i;
-                len += 1;
-            }
-        }
-        k
-    };
-    // A run ends where the triangle changes, and after three elements.
-    let mut starts = Vec::new();
-    for i in 0..tets.len() {
-        let run = starts.last().map_or(usize::MAX, |&s| i - s as usize);
-        if run >= PRISM_ELEMENTS || key(&tets[i - 1]) != key(&tets[i]) {
-            starts.push(i as u32);
-        }
-    }
-    starts.push(tets.len() as u32);
+/// The prisms as start indices into the elements, plus the end, from each
+/// element's prism (`ControlMesh::tet_prism`, a prism's elements
+/// consecutive).
+pub(super) fn prism_starts(prism: &[u32]) -> Vec<u32> {
+    let mut starts: Vec<u32> = (0..prism.len())
+        .filter(|&i| i == 0 || prism[i - 1] != prism[i])
+        .map(|i| i as u32)
+        .collect();
+    starts.push(prism.len() as u32);
     starts
 }
 
@@ -134,7 +112,7 @@ mod tests {
     fn flow(tets: &mut [Tet], pos: &[Vec3]) {
         let mut norms = vec![0.0; tets.len()];
         strain_norms(tets, pos, &mut norms);
-        let starts = prism_starts(tets, 3);
+        let starts = prism_starts(&vec![0; tets.len()]);
         assert_eq!(starts, [0, 3], "one prism of three elements");
         flow_prisms(tets, &norms, &starts, pos);
     }
