@@ -282,6 +282,7 @@ pub fn write(out: &Path) -> Result<Value, LabError> {
                 "skin_incremental_900k_ms",
                 "skin_copy_900k_ms",
                 "skin_ratio_to_bandwidth_900k",
+                "skin_ratio_to_bandwidth_900k_median",
                 "skin_triad_900k_ms",
                 "skin_ratio_to_triad_900k",
                 "skin_full_normals_900k_ms",

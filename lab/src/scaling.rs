@@ -13,13 +13,15 @@
 //! among them: the cost per vertex is what is measured), 60 control points,
 //! k = 8, alpha = 4. Full rebuild (one thread and all cores), with and
 //! without normals, and an incremental one after a 3-point dent (positions,
-//! and positions with normals), each warm, best of 7, against two bandwidth
-//! references for exactly the bytes the full kernel reads and writes
-//! (`Skinner::kernel_bytes_per_vertex`: packed weights and rest position
-//! read, position written, 48 B per vertex for k = 8): a warm memcpy of half
-//! of them (reads half, writes half) and a STREAM triad over three arrays of
-//! a third each, both measured before and after the kernel in the same run
-//! (the best of the two brackets).
+//! and positions with normals), each warm, best of 7. The full rebuild on
+//! one thread is timed against two bandwidth references for exactly the
+//! bytes it reads and writes (`Skinner::kernel_bytes_per_vertex`: packed
+//! weights and rest position read, position written, 48 B per vertex for
+//! k = 8): a warm memcpy of half of them (reads half, writes half) and a
+//! STREAM triad over three arrays of a third each. The three are
+//! interleaved, one of each per round over 25 rounds, so that all see the
+//! same machine; the summary gives the best of each and the median of the
+//! per-round kernel-over-copy ratios.
 
 use std::hint::black_box;
 use std::sync::Arc;
@@ -143,6 +145,7 @@ struct SkinRow {
     full_normals_ms: f64,
     copy_ms: f64,
     triad_ms: f64,
+    full_over_copy_median: f64,
 }
 
 /// Threads of the multi-threaded full rebuild (the machine's cores).
@@ -154,6 +157,11 @@ fn skin_threads() -> usize {
 /// branch predictors warm).
 const REPS: u32 = 7;
 
+/// Rounds of the interleaved full-kernel and bandwidth timing: each round
+/// times one copy, one kernel run and one triad, so all three see the same
+/// machine (a shared host's load changes from second to second).
+const ROUNDS: usize = 25;
+
 fn warm_best(mut f: impl FnMut()) -> f64 {
     f();
     best_of(REPS, f)
@@ -162,27 +170,65 @@ fn warm_best(mut f: impl FnMut()) -> f64 {
 /// The memory-bandwidth references for a kernel that moves `bytes` in
 /// total (reads plus writes): a copy of `bytes / 2` (reads half, writes
 /// half) and a STREAM triad `a = b + s·c` over three `f64` arrays of
-/// `bytes / 3` each; buffers filled before timing, warm, best of [`REPS`].
-fn bandwidth_ms(bytes: usize) -> (f64, f64) {
-    let half = bytes / 2;
-    let src = vec![1u8; half];
-    let mut dst = vec![0u8; half];
-    let copy = warm_best(|| {
-        dst.copy_from_slice(black_box(&src));
-        black_box(&dst);
-    });
-    let len = bytes / 3 / size_of::<f64>();
-    let b = vec![1.0f64; len];
-    let c = vec![2.0f64; len];
-    let mut a = vec![0.0f64; len];
-    let s = black_box(3.0f64);
-    let triad = warm_best(|| {
-        for ((a, b), c) in a.iter_mut().zip(&b).zip(&c) {
+/// `bytes / 3` each. Buffers are filled when made.
+struct Bandwidth {
+    src: Vec<u8>,
+    dst: Vec<u8>,
+    a: Vec<f64>,
+    b: Vec<f64>,
+    c: Vec<f64>,
+}
+
+impl Bandwidth {
+    fn new(bytes: usize) -> Self {
+        let len = bytes / 3 / size_of::<f64>();
+        Self {
+            src: vec![1; bytes / 2],
+            dst: vec![2; bytes / 2],
+            a: vec![0.0; len],
+            b: vec![1.0; len],
+            c: vec![2.0; len],
+        }
+    }
+
+    fn copy(&mut self) {
+        self.dst.copy_from_slice(black_box(&self.src));
+        black_box(&self.dst);
+    }
+
+    fn triad(&mut self) {
+        let s = black_box(3.0f64);
+        for ((a, b), c) in self.a.iter_mut().zip(&self.b).zip(&self.c) {
             *a = b + s * c;
         }
-        black_box(&a);
-    });
-    (copy * 1e3, triad * 1e3)
+        black_box(&self.a);
+    }
+}
+
+/// The full kernel against its bandwidth references, interleaved (see
+/// [`ROUNDS`]): best copy, best kernel, best triad (seconds) and the
+/// median over rounds of the kernel's time over the copy's.
+fn full_against_bandwidth(s: &mut Skinner, disp: &[QDisp], bytes: usize) -> (f64, f64, f64, f64) {
+    let mut bw = Bandwidth::new(bytes);
+    let mut full = || {
+        let _ = s.rebuild_full(black_box(disp));
+    };
+    bw.copy();
+    full();
+    bw.triad();
+    let mut rounds: Vec<[f64; 3]> = (0..ROUNDS)
+        .map(|_| {
+            let copy = best_of(1, || bw.copy());
+            let kernel = best_of(1, &mut full);
+            let triad = best_of(1, || bw.triad());
+            [copy, kernel, triad]
+        })
+        .collect();
+    let best = |j: usize| rounds.iter().map(|r| r[j]).fold(f64::INFINITY, f64::min);
+    let (copy, kernel, triad) = (best(0), best(1), best(2));
+    rounds.sort_by(|x, y| (x[1] / x[0]).total_cmp(&(y[1] / y[0])));
+    let median = rounds.get(ROUNDS / 2).map_or(f64::NAN, |r| r[1] / r[0]);
+    (copy, kernel, triad, median)
 }
 
 fn skin_row(mesh: &RenderMesh, control: &[Vec3]) -> Result<SkinRow, LabError> {
@@ -192,17 +238,12 @@ fn skin_row(mesh: &RenderMesh, control: &[Vec3]) -> Result<SkinRow, LabError> {
     let mut s = Skinner::positions_only(mesh, w)?;
     let bpv = s.kernel_bytes_per_vertex();
     let disp = displacements(control.len(), 2000);
-    // The references first, then the kernel, then the references again:
-    // the best of both brackets the kernel's run.
-    let (copy0, triad0) = bandwidth_ms(bpv * nv);
-    let full = warm_best(|| {
-        let _ = s.rebuild_full(black_box(&disp));
-    });
+    let (copy, full, triad, full_over_copy_median) =
+        full_against_bandwidth(&mut s, &disp, bpv * nv);
     let threads = skin_threads();
     let full_threads = warm_best(|| {
         let _ = s.rebuild_full_threaded(black_box(&disp), threads);
     });
-    let (copy1, triad1) = bandwidth_ms(bpv * nv);
     let mut dented = disp.clone();
     for i in [0usize, 1, 5] {
         if let Some(d) = dented.get_mut(i) {
@@ -239,8 +280,9 @@ fn skin_row(mesh: &RenderMesh, control: &[Vec3]) -> Result<SkinRow, LabError> {
         incremental_normals_ms: inc_normals * 1e3,
         incremental_normals: nstats.normals_recomputed,
         full_normals_ms: full_normals * 1e3,
-        copy_ms: copy0.min(copy1),
-        triad_ms: triad0.min(triad1),
+        copy_ms: copy * 1e3,
+        triad_ms: triad * 1e3,
+        full_over_copy_median,
     })
 }
 
@@ -376,6 +418,7 @@ pub fn run(opts: &RunOptions) -> Result<Value, LabError> {
         "skin_copy_900k_ms": round(big.copy_ms, 3),
         "skin_triad_900k_ms": round(big.triad_ms, 3),
         "skin_ratio_to_bandwidth_900k": round(big.full_ms / big.copy_ms, 2),
+        "skin_ratio_to_bandwidth_900k_median": round(big.full_over_copy_median, 2),
         "skin_ratio_to_triad_900k": round(big.full_ms / big.triad_ms, 2),
         "skin_threads": skin_threads(),
         "skin_full_threads_900k_ms": round(big.full_threads_ms, 3),

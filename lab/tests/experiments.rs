@@ -146,7 +146,15 @@ fn scaling_quick_on_a_real_car() {
         "a sleeping car costs less than a crashing one: {r}"
     );
     assert!(num(&v, "skin_full_900k_ms") > 0.0);
-    assert!(num(&v, "skin_ratio_to_bandwidth_900k") > 0.0);
+    // The ratio is the best kernel time over the best copy of the same
+    // rounds; the median of the per-round ratios is reported beside it.
+    let ratio = num(&v, "skin_ratio_to_bandwidth_900k");
+    let (full, copy) = (num(&v, "skin_full_900k_ms"), num(&v, "skin_copy_900k_ms"));
+    assert!(
+        (ratio - full / copy).abs() < 0.01 + 0.01 * ratio,
+        "{ratio} vs {full} / {copy}"
+    );
+    assert!(num(&v, "skin_ratio_to_bandwidth_900k_median") > 0.0);
     let nv = num(&v, "skin_vertices_900k");
     assert!((800_000.0..=1_000_000.0).contains(&nv), "{nv} vertices");
     exists(
