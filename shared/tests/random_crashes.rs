@@ -58,39 +58,70 @@ fn clamped(world: &World, id: CarId) -> usize {
 }
 
 /// Every scene stays finite, within its deviation bounds and in the
-/// quantised range (checked every tick), and the scenes do crash.
+/// quantised range (checked every tick), the scenes do crash, and no scene
+/// gains energy or speed: mechanical energy never above the start's kinetic
+/// energy plus the engine's work, no car faster after an impact than the
+/// impact. (Before contact pushes were capped at reversing the approach,
+/// seed 400 left with 1.84x its starting energy: two 12-point cars at
+/// 300 km/h with deeply overlapping hulls launched each other.)
 #[test]
-fn a_thousand_random_crashes_stay_finite_and_bounded() {
+fn a_thousand_random_crashes_stay_finite_and_gain_no_energy() {
     let failures = run_scenes();
-    eprintln!(
-        "{} scenes miss a physics check (see the ignored test)",
-        failures.len()
+    let gains: Vec<&Failure> = failures
+        .iter()
+        .filter(|f| f.check != Check::Clamp)
+        .collect();
+    assert!(
+        gains.is_empty(),
+        "{} of {SCENES} scenes gain energy or speed:\n{}",
+        gains.len(),
+        list(&gains)
     );
 }
 
-/// The physics checks too: no energy above the start's kinetic energy plus
-/// the engine's work, no rebound faster than the impact, no point at the
-/// clamp below 80 km/h.
+/// No point at the deviation clamp in scenes closing below 80 km/h.
 #[test]
-#[ignore = "issue 7 open: 4 of 1000 seeds fail: 163, 271, 545 (a point reaches the deviation clamp at 67-78 km/h on a post or box corner) and 400 (the 12-point model at 300 km/h, spinning at 25-40 rad/s against its obstacle, leaves with 1.84x the starting energy); with the per-element flow only 271 and 545 failed"]
-fn a_thousand_random_crashes_conserve_energy() {
+#[ignore = "issue 7 open: 3 of 1000 seeds reach the clamp below 80 km/h: 163, 271 and 545 (one point at 67-78 km/h, dt 1/30 s, on a post or a box corner: a side point raked backwards, or the 12-point model's front corner)"]
+fn a_thousand_random_crashes_stay_off_the_clamp_below_80_kmh() {
     let failures = run_scenes();
+    let clamped: Vec<&Failure> = failures
+        .iter()
+        .filter(|f| f.check == Check::Clamp)
+        .collect();
     assert!(
-        failures.is_empty(),
+        clamped.is_empty(),
         "{} of {SCENES} scenes fail (seeds listed):\n{}",
-        failures.len(),
-        failures
-            .iter()
-            .take(40)
-            .cloned()
-            .collect::<Vec<_>>()
-            .join("\n")
+        clamped.len(),
+        list(&clamped)
     );
+}
+
+/// Which physics check a scene failed.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Check {
+    Energy,
+    Speed,
+    Clamp,
+}
+
+/// A scene's first failed physics check.
+struct Failure {
+    check: Check,
+    text: String,
+}
+
+fn list(failures: &[&Failure]) -> String {
+    failures
+        .iter()
+        .take(40)
+        .map(|f| format!("{:?}: {}", f.check, f.text))
+        .collect::<Vec<_>>()
+        .join("\n")
 }
 
 /// Runs the scenes; panics on a bound the code guarantees, returns the
 /// physics checks that failed.
-fn run_scenes() -> Vec<String> {
+fn run_scenes() -> Vec<Failure> {
     let mesh = default_car();
     let models: Vec<Arc<CarModel>> = [12u32, 60]
         .iter()
@@ -99,7 +130,7 @@ fn run_scenes() -> Vec<String> {
     let mut fastest = 0.0f32;
     let mut coarse_dt = 0;
     let mut contacts = 0u64;
-    let mut failures: Vec<String> = Vec::new();
+    let mut failures: Vec<Failure> = Vec::new();
     let mut worst_energy = (0.0f32, 0u64);
     for seed in 0..SCENES {
         let mut rng = SplitMix64::new(seed);
@@ -192,9 +223,12 @@ fn run_scenes() -> Vec<String> {
         let mut closing_kmh = 0.0f32;
         let mut most_clamped = [0usize; 2];
         let mut failed = false;
-        let mut fail = |what: String, failures: &mut Vec<String>| {
+        let mut fail = |check: Check, what: String, failures: &mut Vec<Failure>| {
             if !failed {
-                failures.push(format!("seed {seed} ({kmh:.0} km/h): {what}"));
+                failures.push(Failure {
+                    check,
+                    text: format!("seed {seed} ({kmh:.0} km/h): {what}"),
+                });
                 failed = true;
             }
         };
@@ -261,6 +295,7 @@ fn run_scenes() -> Vec<String> {
             }
             if e > e0 + engine_j + slack {
                 fail(
+                    Check::Energy,
                     format!(
                         "energy {:.0} J above initial {e0:.0} J + engine {engine_j:.0} J",
                         e
@@ -274,6 +309,7 @@ fn run_scenes() -> Vec<String> {
                     let bound = v_impact + if id == car { engine_dv } else { 0.0 };
                     if v > bound * 1.02 + SPEED_TOL_M_S {
                         fail(
+                            Check::Speed,
                             format!(
                                 "car {} at {:.1} m/s after an impact at {v_impact:.1} m/s",
                                 id.0, v
@@ -289,6 +325,7 @@ fn run_scenes() -> Vec<String> {
                 let n = most_clamped[id.0 as usize];
                 if n > 0 {
                     fail(
+                        Check::Clamp,
                         format!(
                             "car {}: {n} points at the deviation clamp, closing speed {closing_kmh:.0} km/h",
                             id.0

@@ -49,6 +49,8 @@ pub struct Deformable {
     vel: Vec<Vec3>,
     inv_mass: Vec<f32>,
     max_deviation: Vec<f32>,
+    /// Per point: its material's [`Material::spring_back_m_s`].
+    spring_back: Vec<f32>,
     tets: Vec<Tet>,
     lambda: Vec<[f32; 2]>,
     /// The elements in an order that projects four at a time with the
@@ -118,6 +120,10 @@ impl Deformable {
             pos,
             inv_mass,
             max_deviation: vec![params.max_deviation_m; n],
+            spring_back: materials
+                .iter()
+                .map(|&id| table.get(id).spring_back_m_s())
+                .collect(),
             lambda: vec![[0.0; 2]; tets.len()],
             norms: vec![0.0; tets.len()],
             tets,
@@ -168,6 +174,12 @@ impl Deformable {
     /// Largest deviation allowed for point `i`.
     pub fn max_deviation(&self, i: usize) -> f32 {
         self.max_deviation[i]
+    }
+
+    /// The fastest the structure at point `i` can spring back, m/s
+    /// ([`Material::spring_back_m_s`] of its material).
+    pub fn spring_back(&self, i: usize) -> f32 {
+        self.spring_back[i]
     }
 
     /// Overrides the largest deviation of point `i` (metres, clamped to

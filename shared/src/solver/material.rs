@@ -62,6 +62,15 @@ impl Material {
         break_strain: f32::INFINITY,
     };
 
+    /// The fastest the structure can spring back, m/s: the particle speed of
+    /// a shear wave that carries the elastic limit, `yield_strain·√ê` (an
+    /// element at its limit holds the elastic energy density
+    /// `½·ρ·(ε·c)²`, so releasing it all moves it at most this fast).
+    /// 24 m/s for [`Material::STEEL`], 27 m/s for the bumper.
+    pub fn spring_back_m_s(&self) -> f32 {
+        self.yield_strain * self.specific_modulus.sqrt()
+    }
+
     /// Whether every constant is usable.
     pub fn is_valid(&self) -> bool {
         let pos = |v: f32| v.is_finite() && v > 0.0;

@@ -14,7 +14,13 @@
 //! on the point in this substep (`m·Δx_solve/h²`, its component into the
 //! obstacle) is what the obstacle exerts on the car body, applied at the
 //! point: that is how the structure's resistance decelerates the car (the
-//! points carry no momentum of their own; the body has the car's mass). Where
+//! points carry no momentum of their own; the body has the car's mass). That
+//! impulse is capped: after it, the point of the body may leave the target
+//! no faster than it approached plus the speed at which the structure's
+//! elastic strain springs back (`Deformable::spring_back`, from the
+//! material). A structure held far from its rest shape, as when two cars'
+//! hulls overlap deeply, would otherwise correct its points faster than
+//! anything moves and launch the cars. Where
 //! the deviation clamp leaves a point inside (the structure is crushed solid),
 //! a rigid impulse stops the body's approach at that point instead.
 
@@ -299,7 +305,14 @@ pub(super) fn project_points(
             continue;
         }
         let at = motion.to_world(deform.positions()[i]);
-        let impulse = n * (deform.mass(i) * into / h);
+        // The structure's push, but never more than sends this point of the
+        // body away as fast as it came in plus what the structure's elastic
+        // strain can give back.
+        let other = t.car.map(|(_, m)| m);
+        let approach = -relative_velocity(motion, other, at).dot(n);
+        let leave = approach.max(0.0) + deform.spring_back(i);
+        let most = (approach + leave).max(0.0) / pair_inv_mass(motion, other, n, at);
+        let impulse = n * (deform.mass(i) * into / h).min(most);
         motion.apply_impulse(impulse, at);
         if let Some((car, _)) = t.car {
             reactions.push(Reaction {
@@ -323,13 +336,12 @@ pub(super) fn project_points(
         let at = moment / j_n;
         let n = sum.normalize_or_zero();
         let other = targets[k].car;
-        let v = motion.velocity_at(at) - other.map_or(Vec3::ZERO, |(_, m)| m.velocity_at(at));
+        let v = relative_velocity(motion, other.map(|(_, m)| m), at);
         let vt = v - n * v.dot(n);
         let speed = vt.length();
         if speed > 1e-6 {
             let dir = vt / speed;
-            let w = motion.inv_effective_mass(dir, at)
-                + other.map_or(0.0, |(_, m)| m.inv_effective_mass(dir, at));
+            let w = pair_inv_mass(motion, other.map(|(_, m)| m), dir, at);
             let impulse = -dir * (speed / w).min(FRICTION * j_n);
             motion.apply_impulse(impulse, at);
             if let Some((car, _)) = other {
@@ -342,6 +354,18 @@ pub(super) fn project_points(
         }
     }
     touching
+}
+
+/// Velocity of the world point `at` on the body relative to `other` (the
+/// other car; `None` for a static target).
+fn relative_velocity(motion: &Motion, other: Option<Motion>, at: Vec3) -> Vec3 {
+    motion.velocity_at(at) - other.map_or(Vec3::ZERO, |m| m.velocity_at(at))
+}
+
+/// Inverse effective mass of the body and `other` together along `dir` at
+/// the world point `at`.
+fn pair_inv_mass(motion: &Motion, other: Option<Motion>, dir: Vec3, at: Vec3) -> f32 {
+    motion.inv_effective_mass(dir, at) + other.map_or(0.0, |m| m.inv_effective_mass(dir, at))
 }
 
 /// After the deviation clamp: a point still inside a target by more than the
