@@ -5,7 +5,9 @@
 //! driving at 50 km/h into its own wall 0.5 m ahead (crashing), or the same
 //! grid parked until every car sleeps (sleeping). Cost per car per tick: the
 //! wall time of `World::step` over 10 impact ticks from the first contact
-//! (crashing) or 60 ticks (sleeping), divided by ticks and cars.
+//! (crashing) or 60 ticks (sleeping), divided by ticks and cars. The
+//! parallel speed-up: the largest crashing scene on one thread and on all
+//! cores, alternately three times each, best of each.
 //!
 //! Skinning: the car subdivided (`RenderMesh::subdivided_to`) to about 10k
 //! to 900k vertices (a subdivision level that overshoots a target by more
@@ -39,6 +41,8 @@ use crate::timing::best_of;
 use crate::{car, progress, LabError, RunOptions};
 
 const IMPACT_TICKS: u32 = 10;
+/// Rounds of the one-thread against all-threads comparison.
+const PAR_ROUNDS: u32 = 3;
 const SLEEP_TICKS: u32 = 60;
 
 /// World cost of `n` cars on `threads` threads: µs per car per tick (wall).
@@ -318,12 +322,16 @@ pub fn run(opts: &RunOptions) -> Result<Value, LabError> {
         world_rows.push((n, crash, sleep));
     }
     wcsv.write(&opts.out, "scaling_world.csv")?;
-    // Every core: the largest crashing scene on 1 and on all threads, one
-    // after the other in the same run.
+    // Every core: the largest crashing scene on 1 and on all threads,
+    // alternating over PAR_ROUNDS rounds, best of each (both see the same
+    // machine, as the skinning references do).
     let threads = skin_threads();
     let n_par = counts.last().copied().unwrap_or(1);
-    let par_1 = world_cost(&model, n_par, true, 1)?;
-    let par_n = world_cost(&model, n_par, true, threads)?;
+    let (mut par_1, mut par_n) = (f64::INFINITY, f64::INFINITY);
+    for _ in 0..PAR_ROUNDS {
+        par_1 = par_1.min(world_cost(&model, n_par, true, 1)?);
+        par_n = par_n.min(world_cost(&model, n_par, true, threads)?);
+    }
 
     let mut scsv = Csv::new(&[
         "vertices",
