@@ -41,9 +41,9 @@ use crate::timing::best_of;
 use crate::{car, progress, LabError, RunOptions};
 
 const IMPACT_TICKS: u32 = 10;
+const SLEEP_TICKS: u32 = 60;
 /// Rounds of the one-thread against all-threads comparison.
 const PAR_ROUNDS: u32 = 3;
-const SLEEP_TICKS: u32 = 60;
 
 /// World cost of `n` cars on `threads` threads: µs per car per tick (wall).
 fn world_cost(
