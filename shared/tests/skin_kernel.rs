@@ -5,7 +5,7 @@
 
 mod skin_support;
 
-use crumple_shared::mesh::normals::{vertex_normals, VertexTriangles};
+use crumple_shared::mesh::normals::{vertex_normal, vertex_normals, VertexTriangles};
 use crumple_shared::mesh::RenderMesh;
 use crumple_shared::quant::{QDisp, DISP_LIMIT_Q};
 use crumple_shared::skin::{SkinError, SkinParams, SkinWeights, Skinner, UpdateStats};
@@ -161,9 +161,26 @@ fn skin_normals_match_a_from_scratch_computation() {
     let mut rng = Lcg::new(99);
     let disp: Vec<QDisp> = (0..cps.len()).map(|_| rng.disp(250)).collect();
     s.update(&disp).unwrap();
+    // Three ways to the same bits: the incremental update (per-vertex
+    // gather of stored face normals), the one-pass sum over the triangles
+    // (`vertex_normals`, the one-thread full rebuild), and each vertex from
+    // its incident triangles' positions alone.
     let inc = VertexTriangles::new(mesh.positions.len(), &mesh.triangles);
-    let want = vertex_normals(s.positions(), &mesh.triangles, &inc);
+    let want = vertex_normals(s.positions(), &mesh.triangles);
     assert_eq!(bits(s.normals()), bits(&want));
+    let one_by_one: Vec<Vec3> = (0..mesh.positions.len())
+        .map(|v| vertex_normal(s.positions(), &mesh.triangles, &inc, v))
+        .collect();
+    assert_eq!(bits(&one_by_one), bits(&want));
+    // The full rebuild on one thread (one pass) and on several (gather per
+    // vertex range) agree with the update.
+    let incremental = s.digest();
+    s.rebuild_full(&disp).unwrap();
+    assert_eq!(s.digest(), incremental);
+    for threads in [2, 3] {
+        s.rebuild_full_threaded(&disp, threads).unwrap();
+        assert_eq!(s.digest(), incremental, "{threads} threads");
+    }
 }
 
 #[test]

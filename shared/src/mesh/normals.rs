@@ -1,11 +1,13 @@
 //! Deterministic vertex normals.
 //!
 //! A vertex normal is the normalised sum of the (area-weighted) face normals
-//! of its incident triangles, summed in ascending triangle order with scalar
-//! IEEE operations only. Because every vertex is computed by the same
-//! function from the same inputs in the same order, a full recomputation and
-//! an incremental one (only some vertices) give identical bits, with or
-//! without glam's SIMD.
+//! of its incident triangles, summed in ascending triangle order from zero
+//! with scalar IEEE operations only. A full recomputation walks the
+//! triangles once and adds each face to its corners
+//! ([`face_and_vertex_normals_into`]); an incremental one gathers a
+//! vertex's faces ([`vertex_normal_from_faces`]). Both add the same terms in
+//! the same order, so they give identical bits, with or without glam's
+//! SIMD.
 
 use glam::Vec3;
 
@@ -86,16 +88,40 @@ pub fn vertex_normal(
 
 /// All vertex normals (same bits as [`vertex_normal`] for each vertex; each
 /// face normal is computed once).
-pub fn vertex_normals(
+pub fn vertex_normals(positions: &[Vec3], triangles: &[[u32; 3]]) -> Vec<Vec3> {
+    let mut faces = vec![[0.0f32; 3]; triangles.len()];
+    let mut normals = vec![Vec3::ZERO; positions.len()];
+    face_and_vertex_normals_into(positions, triangles, &mut faces, &mut normals);
+    normals
+}
+
+/// Every face normal into `faces` and every vertex normal into `normals`
+/// (one per vertex), in one pass over the triangles in ascending order that
+/// adds each face normal to its corners' sums, then one pass that
+/// normalises them. Each vertex's sum so takes its incident faces in
+/// ascending order starting from zero, exactly as
+/// [`vertex_normal_from_faces`] does, so the bits are the same; but the
+/// triangles are read once, in order, instead of gathered per vertex.
+pub fn face_and_vertex_normals_into(
     positions: &[Vec3],
     triangles: &[[u32; 3]],
-    incidence: &VertexTriangles,
-) -> Vec<Vec3> {
-    let mut faces = vec![[0.0f32; 3]; triangles.len()];
-    face_normals_into(positions, triangles, &mut faces);
-    (0..positions.len())
-        .map(|v| vertex_normal_from_faces(&faces, incidence, v))
-        .collect()
+    faces: &mut [[f32; 3]],
+    normals: &mut [Vec3],
+) {
+    normals.iter_mut().for_each(|n| *n = Vec3::ZERO);
+    for (f, &t) in faces.iter_mut().zip(triangles) {
+        let n = face_normal(positions, t);
+        *f = n;
+        for v in t {
+            let s = &mut normals[v as usize];
+            s.x += n[0];
+            s.y += n[1];
+            s.z += n[2];
+        }
+    }
+    for n in normals.iter_mut() {
+        *n = normalise(n.x, n.y, n.z);
+    }
 }
 
 /// Writes [`face_normal`] of every triangle into `out` (pairs up to the
@@ -148,7 +174,7 @@ mod tests {
         let t = vec![[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]];
         let inc = VertexTriangles::new(4, &t);
         assert_eq!(inc.of(0), &[0, 1, 2]);
-        let n = vertex_normals(&p, &t, &inc);
+        let n = vertex_normals(&p, &t);
         for (v, nv) in n.iter().enumerate() {
             let one = vertex_normal(&p, &t, &inc, v);
             assert_eq!(

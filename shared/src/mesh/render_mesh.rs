@@ -2,7 +2,7 @@
 
 use glam::Vec3;
 
-use super::normals::{vertex_normals, VertexTriangles};
+use super::normals::vertex_normals;
 use super::validate::{check_volume, drop_zero_area};
 use super::{MeshError, MeshLimits};
 
@@ -67,8 +67,7 @@ impl RenderMesh {
     /// Builds a mesh from parts known to be valid (generated or derived from
     /// a valid mesh), computing only the normals.
     pub(super) fn from_valid(positions: Vec<Vec3>, triangles: Vec<[u32; 3]>) -> Self {
-        let incidence = VertexTriangles::new(positions.len(), &triangles);
-        let normals = vertex_normals(&positions, &triangles, &incidence);
+        let normals = vertex_normals(&positions, &triangles);
         Self {
             positions,
             triangles,

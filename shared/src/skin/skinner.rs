@@ -7,7 +7,8 @@ use super::kernel::{Packed, Table};
 use super::{SkinError, SkinWeights};
 use crate::digest::{Digest, Digester};
 use crate::mesh::normals::{
-    face_normal, face_normals_into, vertex_normal_from_faces, VertexTriangles,
+    face_and_vertex_normals_into, face_normal, face_normals_into, vertex_normal_from_faces,
+    VertexTriangles,
 };
 use crate::mesh::RenderMesh;
 use crate::quant::QDisp;
@@ -215,7 +216,16 @@ impl Skinner {
         par_chunks(&mut self.positions, threads, |first, out| {
             packed.skin_range(table, rest, first, out);
         });
-        if self.with_normals {
+        if self.with_normals && threads == 1 {
+            // One pass over the triangles in order (same bits as the
+            // per-vertex gather below).
+            face_and_vertex_normals_into(
+                &self.positions,
+                &self.triangles,
+                &mut self.faces,
+                &mut self.normals,
+            );
+        } else if self.with_normals {
             let (positions, triangles) = (&self.positions[..], &self.triangles[..]);
             par_chunks(&mut self.faces, threads, |first, out| {
                 face_normals_into(positions, &triangles[first..first + out.len()], out);
