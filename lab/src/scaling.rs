@@ -37,7 +37,7 @@ use serde_json::{json, Value};
 
 use crate::chart::{self, Axes, Plot, Series, Style};
 use crate::output::{self, f, round, Csv, Table};
-use crate::timing::best_of;
+use crate::timing::{best_of, timed};
 use crate::{car, progress, LabError, RunOptions};
 
 const IMPACT_TICKS: u32 = 10;
@@ -222,9 +222,9 @@ fn full_against_bandwidth(s: &mut Skinner, disp: &[QDisp], bytes: usize) -> (f64
     bw.triad();
     let mut rounds: Vec<[f64; 3]> = (0..ROUNDS)
         .map(|_| {
-            let copy = best_of(1, || bw.copy());
-            let kernel = best_of(1, &mut full);
-            let triad = best_of(1, || bw.triad());
+            let ((), copy) = timed(|| bw.copy());
+            let ((), kernel) = timed(&mut full);
+            let ((), triad) = timed(|| bw.triad());
             [copy, kernel, triad]
         })
         .collect();

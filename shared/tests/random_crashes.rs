@@ -61,9 +61,10 @@ fn clamped(world: &World, id: CarId) -> usize {
 /// quantised range (checked every tick), the scenes do crash, and no scene
 /// gains energy or speed: mechanical energy never above the start's kinetic
 /// energy plus the engine's work, no car faster after an impact than the
-/// impact. (Before contact pushes were capped at reversing the approach,
-/// seed 400 left with 1.84x its starting energy: two 12-point cars at
-/// 300 km/h with deeply overlapping hulls launched each other.)
+/// impact. (Before a contact's push was capped at sending the point away
+/// no faster than it came in plus its material's spring-back speed, seed
+/// 400 left with 1.84x its starting energy: two 12-point cars at 300 km/h
+/// with deeply overlapping hulls launched each other.)
 #[test]
 fn a_thousand_random_crashes_stay_finite_and_gain_no_energy() {
     let failures = run_scenes();
