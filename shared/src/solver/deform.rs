@@ -11,8 +11,9 @@
 
 use glam::Vec3;
 
-use super::batch::{self, Levels};
+use super::batch;
 use super::material::{Material, MaterialId, MaterialTable};
+use super::packed::Packed;
 use super::params::{SimParams, SolverKind};
 use super::prism_flow;
 use super::tet::Tet;
@@ -53,14 +54,16 @@ pub struct Deformable {
     spring_back: Vec<f32>,
     tets: Vec<Tet>,
     lambda: Vec<[f32; 2]>,
-    /// The elements in an order that projects four at a time with the
-    /// same result as index order (see `batch`).
-    levels: Levels,
+    /// The elements four to a quad, in an order that projects a quad at
+    /// once with the same result as index order (see `packed`).
+    packed: Packed,
     /// Where each prism's elements start (plus the end), for the plastic
     /// flow (`prism_flow`).
     prisms: Vec<u32>,
     /// Scratch: each element's strain norm in this substep's flow.
     norms: Vec<f32>,
+    /// Scratch: the elements that yielded in this substep's flow.
+    yielded: Vec<u32>,
     /// Highest angular frequency of any element at rest, rad/s.
     omega_max: f32,
 }
@@ -108,12 +111,12 @@ impl Deformable {
             .map(|t| t.omega_squared(t.nodes.map(|i| inv_mass[i as usize])))
             .fold(0.0f32, f32::max)
             .sqrt();
-        let levels = Levels::new(&tets, pos.len());
+        let packed = Packed::new(&tets, &inv_mass);
         let prisms = prism_flow::prism_starts(&prism);
         Ok(Self {
             prisms,
             rest: cm.rest.clone(),
-            levels,
+            packed,
             prev: pos.clone(),
             pred: pos.clone(),
             vel: vec![Vec3::ZERO; pos.len()],
@@ -126,6 +129,7 @@ impl Deformable {
                 .collect(),
             lambda: vec![[0.0; 2]; tets.len()],
             norms: vec![0.0; tets.len()],
+            yielded: Vec::new(),
             tets,
             omega_max,
         })
@@ -246,14 +250,7 @@ impl Deformable {
         for _ in 0..iters {
             if pbd.is_none() {
                 // XPBD: four elements at a time, the same bits as index order.
-                batch::project_all(
-                    &self.levels,
-                    &self.tets,
-                    &mut self.lambda,
-                    &mut self.pos,
-                    &self.inv_mass,
-                    inv_h2,
-                );
+                batch::project_all(&self.packed, &mut self.lambda, &mut self.pos, inv_h2);
                 continue;
             }
             for (t, lambda) in self.tets.iter().zip(self.lambda.iter_mut()) {
@@ -283,8 +280,18 @@ impl Deformable {
                 clamped = true;
             }
         }
-        batch::strain_norms(&self.tets, &self.pos, &mut self.norms);
-        prism_flow::flow_prisms(&mut self.tets, &self.norms, &self.prisms, &self.pos);
+        batch::strain_norms(&self.packed, &self.pos, &mut self.norms);
+        self.yielded.clear();
+        prism_flow::flow_prisms(
+            &mut self.tets,
+            &self.norms,
+            &self.prisms,
+            &self.pos,
+            &mut self.yielded,
+        );
+        for &t in &self.yielded {
+            self.packed.refresh(&self.tets, t as usize);
+        }
         // Damping per second: the same decay per tick at any substep count.
         let keep = libm::expf(-params.damping_per_s * h);
         for i in 0..n {
@@ -305,5 +312,79 @@ impl Deformable {
             .zip(&self.rest)
             .zip(&self.max_deviation)
             .all(|((p, r), m)| p.distance(*r) <= m + tol)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mesh::default_car;
+    use crate::rng::SplitMix64;
+    use crate::scenario::{crash_model, CrashConfig};
+
+    /// The default car's deformable at `n` control points, every node moved
+    /// by up to `jiggle_m` from rest (a seeded shake, as in a crash).
+    fn shaken(n: u32, jiggle_m: f32, seed: u64) -> Deformable {
+        let cfg = CrashConfig {
+            control_points: n,
+            ..CrashConfig::default()
+        };
+        let model = crash_model(&default_car(), &cfg).unwrap();
+        let mut d =
+            Deformable::new(&model.control, &model.materials, &model.table, &cfg.sim).unwrap();
+        let mut rng = SplitMix64::new(seed);
+        for i in 0..d.len() {
+            let kick = Vec3::new(rng.unit(), rng.unit(), rng.unit()) * 2.0 - Vec3::ONE;
+            d.pos[i] += kick * jiggle_m;
+        }
+        d
+    }
+
+    /// Projects every unbroken element once in index order with the scalar
+    /// `Tet::project` (what the batched quads must reproduce).
+    fn scalar_pass(d: &mut Deformable, inv_h2: f32) {
+        for (t, lambda) in d.tets.iter().zip(d.lambda.iter_mut()) {
+            if !t.broken {
+                t.project(&mut d.pos, &d.inv_mass, lambda, inv_h2, None);
+            }
+        }
+    }
+
+    fn bits(v: &[Vec3]) -> Vec<[u32; 3]> {
+        v.iter()
+            .map(|p| [p.x.to_bits(), p.y.to_bits(), p.z.to_bits()])
+            .collect()
+    }
+
+    #[test]
+    fn the_quads_give_the_bits_of_index_order_at_every_level_of_detail() {
+        let params = SimParams::default();
+        let h = 1.0 / 60.0 / 14.0;
+        for (n, seed) in [(12, 1), (60, 2), (250, 3)] {
+            let mut batched = shaken(n, 0.08, seed);
+            // Some elements yielded and one broken, as after a hit.
+            batched.finish(h, &params);
+            let yielded = batched
+                .tets
+                .iter()
+                .filter(|t| t.plastic_strain > 0.0)
+                .count();
+            assert!(yielded > 0, "N = {n}: the shake yields elements");
+            batched.tets[3].broken = true;
+            batched.packed.refresh(&batched.tets, 3);
+            let mut scalar = batched.clone();
+            for _ in 0..3 {
+                batched.solve(h, &params);
+                scalar_pass(&mut scalar, 1.0 / (h * h));
+                assert_eq!(bits(&batched.pos), bits(&scalar.pos), "N = {n}");
+                let lb = |d: &Deformable| -> Vec<[u32; 2]> {
+                    d.lambda.iter().map(|l| l.map(f32::to_bits)).collect()
+                };
+                assert_eq!(lb(&batched), lb(&scalar), "N = {n}");
+                batched.finish(h, &params);
+                scalar.finish(h, &params);
+                assert_eq!(batched, scalar, "N = {n}: the flow keeps the quads in step");
+            }
+        }
     }
 }

@@ -17,6 +17,7 @@
 mod batch;
 mod deform;
 mod material;
+mod packed;
 mod params;
 mod prism_flow;
 mod tet;

@@ -50,7 +50,13 @@ pub(super) fn prism_starts(prism: &[u32]) -> Vec<u32> {
 /// flows by its own excess (and an element past [`OVERSTRAIN`] times its
 /// limit flows whatever its prism does). Writes only the elements; no
 /// allocation.
-pub(super) fn flow_prisms(tets: &mut [Tet], norms: &[f32], starts: &[u32], pos: &[Vec3]) {
+pub(super) fn flow_prisms(
+    tets: &mut [Tet],
+    norms: &[f32],
+    starts: &[u32],
+    pos: &[Vec3],
+    yielded: &mut Vec<u32>,
+) {
     for w in starts.windows(2) {
         let range = w[0] as usize..w[1] as usize;
         let (mut strain_sum, mut limit_sum) = (0.0f32, 0.0f32);
@@ -66,10 +72,15 @@ pub(super) fn flow_prisms(tets: &mut [Tet], norms: &[f32], starts: &[u32], pos: 
         // The same weights on both sides: the means compare as the sums do
         // (and a NaN strain yields nothing, as in `Tet::flow`).
         let prism_yields = strain_sum > limit_sum;
-        for (t, &e) in tets[range.clone()].iter_mut().zip(&norms[range]) {
+        for (i, (t, &e)) in tets[range.clone()]
+            .iter_mut()
+            .zip(&norms[range.clone()])
+            .enumerate()
+        {
             let own = t.limit();
             if !t.broken && e > own && (prism_yields || e > OVERSTRAIN * own) {
                 t.yield_to(t.edges_at(pos), e, own);
+                yielded.push((range.start + i) as u32);
             }
         }
     }
@@ -79,6 +90,7 @@ pub(super) fn flow_prisms(tets: &mut [Tet], norms: &[f32], starts: &[u32], pos: 
 mod tests {
     use super::super::batch::strain_norms;
     use super::super::material::Material;
+    use super::super::packed::Packed;
     use super::*;
 
     /// One prism as the control mesh splits it: surface triangle 0, 1, 2
@@ -111,10 +123,10 @@ mod tests {
 
     fn flow(tets: &mut [Tet], pos: &[Vec3]) {
         let mut norms = vec![0.0; tets.len()];
-        strain_norms(tets, pos, &mut norms);
+        strain_norms(&Packed::new(tets, &vec![1.0; pos.len()]), pos, &mut norms);
         let starts = prism_starts(&vec![0; tets.len()]);
         assert_eq!(starts, [0, 3], "one prism of three elements");
-        flow_prisms(tets, &norms, &starts, pos);
+        flow_prisms(tets, &norms, &starts, pos, &mut Vec::new());
     }
 
     #[test]
