@@ -4,7 +4,7 @@ use std::collections::VecDeque;
 use std::sync::Arc;
 
 use super::rate::TokenBucket;
-use super::shared_deltas::{ChangedPoints, Delta, DeltaKey, SharedDeltas};
+use super::shared_deltas::{CarNow, ChangedPoints, Delta, DeltaKey, SharedDeltas};
 use super::source::ReplicaSource;
 use super::{Channel, SessionError, SessionParams, SessionStats, Transmit};
 use crate::quant::QDisp;
@@ -12,8 +12,7 @@ use crate::wire::framing::{frame, FrameDecoder};
 use crate::wire::transform::{entry_bits, pack_transforms, TransformEntry, TransformRef};
 use crate::wire::{
     decode_client, encode_server, hello_protocol, CarDamage, ClientMsg, DisconnectReason,
-    KeyframeCar, ModelInfo, QTransform, QtCode, Role, ServerMsg, MAX_CLIENT_FRAME,
-    PROTOCOL_VERSION,
+    KeyframeCar, ModelInfo, QtCode, Role, ServerMsg, MAX_CLIENT_FRAME, PROTOCOL_VERSION,
 };
 use crate::world::{CarId, CarInput, CarModel};
 
@@ -94,7 +93,9 @@ struct Wanted {
     car: usize,
     damage: Option<Arc<Delta>>,
     transform: Option<TransformEntry>,
-    /// Bytes it costs.
+    /// Bytes the transform costs (0 without one).
+    transform_bytes: usize,
+    /// Bytes it costs, damage and transform.
     bytes: usize,
 }
 
@@ -528,8 +529,8 @@ impl ServerSession {
         }
         let own = self
             .car
-            .and_then(|c| world.snapshot(c).ok())
-            .map(|s| s.position);
+            .and_then(|c| deltas.car_now(world, c.0 as usize))
+            .map(|c| c.position);
         let max_part = self
             .max_datagram
             .saturating_sub(DATAGRAM_OVERHEAD + CAR_DAMAGE_OVERHEAD);
@@ -539,11 +540,9 @@ impl ServerSession {
             if damage_due {
                 // Caught up (nothing changed since the baseline): not behind.
                 let state = &mut self.cars[i];
-                let current = state.base.is_some_and(|b| {
-                    world
-                        .damage(id)
-                        .is_ok_and(|d| d.changed_since(b).next().is_none())
-                });
+                let current = state
+                    .base
+                    .is_some_and(|b| world.damage(id).is_ok_and(|d| !d.changed_after(b)));
                 if current {
                     state.newer_since = None;
                 }
@@ -553,18 +552,19 @@ impl ServerSession {
             } else {
                 None
             };
+            let now = deltas.car_now(world, i);
             let transform = if transforms_due {
-                self.transform_entry(world, i, tick)
+                now.and_then(|now| self.transform_entry(now, i, tick))
             } else {
                 None
             };
             if damage.is_none() && transform.is_none() {
                 continue;
             }
-            let weight = match (self.car, own, world.snapshot(id)) {
+            let weight = match (self.car, own, now) {
                 (Some(c), _, _) if c == id => OWN_PRIORITY,
-                (_, Some(o), Ok(s)) => {
-                    1.0 + NEAR_PRIORITY * f64::from(NEAR_M / (NEAR_M + o.distance(s.position)))
+                (_, Some(o), Some(now)) => {
+                    1.0 + NEAR_PRIORITY * f64::from(NEAR_M / (NEAR_M + o.distance(now.position)))
                 }
                 _ => 1.0,
             };
@@ -576,17 +576,19 @@ impl ServerSession {
                 };
             let state = &mut self.cars[i];
             state.priority += weight;
+            let transform_bytes = transform.map_or(0, |t| entry_bits(&t, t.car).div_ceil(8) + 1);
             let bytes = damage
                 .iter()
                 .flat_map(|d| &d.parts)
                 .map(|d| d.packed.len() + CAR_DAMAGE_OVERHEAD)
                 .sum::<usize>()
-                + transform.map_or(0, |t| entry_bits(&t, t.car).div_ceil(8) + 1);
+                + transform_bytes;
             wanted.push(Wanted {
                 priority: state.priority,
                 car: i,
                 damage,
                 transform,
+                transform_bytes,
                 bytes,
             });
         }
@@ -601,6 +603,7 @@ impl ServerSession {
                 car: i,
                 damage: d,
                 transform: t,
+                transform_bytes: b,
                 bytes,
                 ..
             } = w;
@@ -609,8 +612,7 @@ impl ServerSession {
                 break;
             }
             // One transforms datagram a tick (the client acknowledges its tick).
-            let t = t.filter(|t| {
-                let b = entry_bits(t, t.car).div_ceil(8) + 1;
+            let t = t.filter(|_| {
                 transform_bytes + b <= transform_room && {
                     transform_bytes += b;
                     true
@@ -658,7 +660,7 @@ impl ServerSession {
             }
         }
         let damage = world.damage(CarId(i as u32)).ok()?;
-        if state.acked.len() != damage.points().len() {
+        if state.acked.len() != damage.points().len() || !damage.changed_after(base) {
             return None;
         }
         let since = state.newer_since.unwrap_or(self.tick);
@@ -681,23 +683,12 @@ impl ServerSession {
         )
     }
 
-    /// Car `i`'s transform, coded against what the client acknowledged,
-    /// unless it is at rest and the client holds it so.
-    fn transform_entry(
-        &self,
-        world: &dyn ReplicaSource,
-        i: usize,
-        tick: u64,
-    ) -> Option<TransformEntry> {
-        let s = world.snapshot(CarId(i as u32)).ok()?;
-        let code = QTransform {
-            position: s.position,
-            rotation: s.rotation,
-            at_rest: s.at_rest,
-        }
-        .code();
+    /// Car `i`'s transform `now`, coded against what the client
+    /// acknowledged, unless it is at rest and the client holds it so.
+    fn transform_entry(&self, now: CarNow, i: usize, tick: u64) -> Option<TransformEntry> {
+        let code = now.code;
         let [b0, b1] = self.cars[i].t_acked;
-        if s.at_rest && b1.is_some_and(|(_, c)| c == code) {
+        if now.at_rest && b1.is_some_and(|(_, c)| c == code) {
             return None;
         }
         let recent = |t: u64| tick.saturating_sub(t) <= TRANSFORM_WINDOW_TICKS;

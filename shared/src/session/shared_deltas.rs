@@ -1,5 +1,6 @@
 //! Damage deltas encoded once per tick and shared between the sessions that
-//! need the same one.
+//! need the same one, and each car's coded transform of the tick, which
+//! every session reads alike.
 //!
 //! A car's delta is a function of the car, the client's baseline tick (the
 //! baseline's state is the world's state at that tick, the same for every
@@ -16,9 +17,13 @@
 use std::collections::HashMap;
 use std::sync::Arc;
 
+use glam::Vec3;
+
+use super::source::ReplicaSource;
 use crate::quant::QDisp;
 use crate::wire::damage_code::encode_split;
-use crate::wire::CarDamage;
+use crate::wire::{CarDamage, QTransform, QtCode};
+use crate::world::CarId;
 
 /// What identifies one encoded delta within a tick.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -43,6 +48,17 @@ pub(super) type ChangedPoints = Arc<[(u16, QDisp)]>;
 pub(super) struct Delta {
     pub(super) parts: Vec<CarDamage>,
     pub(super) points: ChangedPoints,
+}
+
+/// A car as every session sees it this tick.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(super) struct CarNow {
+    /// Where it is (for priorities by distance).
+    pub(super) position: Vec3,
+    /// Its transform, quantised.
+    pub(super) code: QtCode,
+    /// Whether its body sleeps.
+    pub(super) at_rest: bool,
 }
 
 /// How often the deltas asked for were shared.
@@ -90,6 +106,8 @@ impl std::ops::Sub for SharedDeltaStats {
 pub struct SharedDeltas {
     tick: Option<u64>,
     deltas: HashMap<DeltaKey, Option<Arc<Delta>>>,
+    /// Per car: `None` until a session asks this tick, then what it read.
+    cars: Vec<Option<Option<CarNow>>>,
     stats: SharedDeltaStats,
 }
 
@@ -104,6 +122,37 @@ impl SharedDeltas {
         self.stats
     }
 
+    /// Empties the cache when the tick changes.
+    fn at_tick(&mut self, tick: u64) {
+        if self.tick != Some(tick) {
+            self.tick = Some(tick);
+            self.deltas.clear();
+            self.cars.clear();
+        }
+    }
+
+    /// Car `i` at `world`'s tick (`None`: no such car).
+    pub(super) fn car_now(&mut self, world: &dyn ReplicaSource, i: usize) -> Option<CarNow> {
+        self.at_tick(world.tick());
+        if self.cars.len() <= i {
+            self.cars.resize(world.car_count().max(i + 1), None);
+        }
+        *self.cars[i].get_or_insert_with(|| {
+            let s = world.snapshot(CarId(i as u32)).ok()?;
+            let code = QTransform {
+                position: s.position,
+                rotation: s.rotation,
+                at_rest: s.at_rest,
+            }
+            .code();
+            Some(CarNow {
+                position: s.position,
+                code,
+                at_rest: s.at_rest,
+            })
+        })
+    }
+
     /// The delta `key` names at `tick`; the baseline's state is `acked`,
     /// `changed` lists the points changed since (ascending), `digest` is
     /// the car's short state digest now. `None` if nothing changed or the
@@ -116,10 +165,7 @@ impl SharedDeltas {
         changed: &mut dyn Iterator<Item = (u16, QDisp)>,
         digest: [u8; 4],
     ) -> Option<Arc<Delta>> {
-        if self.tick != Some(tick) {
-            self.tick = Some(tick);
-            self.deltas.clear();
-        }
+        self.at_tick(tick);
         let DeltaKey {
             car,
             base,

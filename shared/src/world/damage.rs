@@ -23,6 +23,8 @@ pub(crate) const SETTLE_TICKS: u16 = 30;
 pub struct DamageState {
     points: Vec<QDisp>,
     changed_at: Vec<u64>,
+    /// The newest of `changed_at` (0: never changed).
+    last_change: u64,
     digest: Digest,
     /// Per point: the float displacement where it last came to rest.
     anchor: Vec<[u32; 3]>,
@@ -38,6 +40,7 @@ impl DamageState {
         Self {
             points,
             changed_at: vec![0; n],
+            last_change: 0,
             digest,
             anchor: vec![[0; 3]; n],
             still: vec![0; n],
@@ -78,6 +81,7 @@ impl DamageState {
             if *old != q {
                 *old = q;
                 *at = tick;
+                self.last_change = self.last_change.max(tick);
                 changed += 1;
             }
         }
@@ -102,8 +106,16 @@ impl DamageState {
             .map(|(i, (q, _))| (i as u32, *q))
     }
 
+    /// Whether any point changed after `tick` (in constant time).
+    pub fn changed_after(&self, tick: u64) -> bool {
+        self.last_change > tick
+    }
+
     /// The tick of the oldest change after `tick`, if any point changed since.
     pub fn oldest_change_after(&self, tick: u64) -> Option<u64> {
+        if !self.changed_after(tick) {
+            return None;
+        }
         self.changed_at
             .iter()
             .copied()
@@ -194,5 +206,32 @@ mod tests {
         assert_eq!(d.update(&[dent], 101), 1);
         assert_eq!(d.points()[0], QDisp::from_metres(dent));
         assert_eq!(d.changed_since(100).count(), 1);
+    }
+
+    #[test]
+    fn changed_after_agrees_with_the_points_changed_since() {
+        let mut d = DamageState::new(3);
+        let dents = [(4, 0, 0.01), (9, 2, -0.02), (9, 1, 0.005), (15, 0, 0.03)];
+        let mut disp = [Vec3::ZERO; 3];
+        for tick in 1..=20 {
+            for &(at, i, x) in &dents {
+                if at == tick {
+                    disp[i].x = x;
+                }
+            }
+            d.update(&disp, tick);
+            for since in 0..=tick {
+                assert_eq!(
+                    d.changed_after(since),
+                    d.changed_since(since).next().is_some(),
+                    "tick {tick}, since {since}"
+                );
+                assert_eq!(
+                    d.oldest_change_after(since),
+                    d.changed_at.iter().copied().filter(|&at| at > since).min()
+                );
+            }
+        }
+        assert!(d.changed_after(14) && !d.changed_after(15));
     }
 }
