@@ -145,12 +145,23 @@ struct LocalTarget {
     /// box is unbounded, so every sample would otherwise be transformed
     /// and tested through the shape).
     plane: Option<(Vec3, f32)>,
+    /// Whether no sample can pass the box or plane test while no point has
+    /// moved in this pass: every control point is outside the box, or above
+    /// the plane, by more than [`WHOLE_CAR_MARGIN_M`] (a sample is a convex
+    /// mix of points).
+    out_of_reach: bool,
 }
 
 /// How high above the ground's plane a sample is rejected before the exact
 /// test: far more than the rounding of the two ways of computing the
 /// height, so that no decision of the exact test changes.
 const PLANE_REJECT_M: f32 = 1e-3;
+
+/// How much farther than the per-sample tests need all of a car's points
+/// must be for a target to be skipped for the whole car: far more than a
+/// sample's rounding off the convex mix of its points, so that no sample's
+/// decision changes.
+const WHOLE_CAR_MARGIN_M: f32 = 1e-4;
 
 /// Buffers [`project_points`] keeps from one call to the next (one set per
 /// island solve), so the contact pass allocates nothing per car per substep.
@@ -194,6 +205,8 @@ pub(super) fn project_points(
     } = scratch;
     // Every target in the car frame at both ends of the substep, with its
     // box there: samples are then rejected without a transform each.
+    let (lo, hi) = crate::mesh::bounds(deform.positions());
+    let (lo, hi) = (lo - WHOLE_CAR_MARGIN_M, hi + WHOLE_CAR_MARGIN_M);
     local_targets.clear();
     local_targets.extend(targets.iter().map(|t| {
         let now = in_car_frame(motion, &t.pose);
@@ -204,16 +217,23 @@ pub(super) fn project_points(
             let n = now.rotation * Vec3::Y;
             (n, n.dot(now.translation))
         });
+        let above = |(n, c): (Vec3, f32)| {
+            let lowest =
+                (deform.positions().iter()).fold(f32::INFINITY, |m, p| m.min(n.dot(*p) - c));
+            lowest > PLANE_REJECT_M + WHOLE_CAR_MARGIN_M
+        };
+        let out_of_reach =
+            aabb.mins.cmpgt(hi).any() || aabb.maxs.cmplt(lo).any() || plane.is_some_and(above);
         LocalTarget {
             now,
             then,
             min: aabb.mins,
             max: aabb.maxs,
             plane,
+            out_of_reach,
         }
     }));
-    let (lo, hi) = crate::mesh::bounds(deform.positions());
-    if (local_targets.iter()).all(|t| t.min.cmpgt(hi).any() || t.max.cmplt(lo).any()) {
+    if local_targets.iter().all(|t| t.out_of_reach) {
         return 0;
     }
     before.clear();
@@ -230,10 +250,14 @@ pub(super) fn project_points(
             } * b
         })
     };
+    // Once a correction moved points, the samples are no longer mixes of
+    // the points the reach was judged on.
+    let mut moved = false;
     for sample in samples {
         let mut local = at(deform, sample, false);
         for (k, (t, lt)) in targets.iter().zip(&*local_targets).enumerate() {
-            if local.cmplt(lt.min).any() || local.cmpgt(lt.max).any() {
+            if (lt.out_of_reach && !moved) || local.cmplt(lt.min).any() || local.cmpgt(lt.max).any()
+            {
                 continue;
             }
             if let Some((n, c)) = lt.plane {
@@ -280,6 +304,7 @@ pub(super) fn project_points(
                 deform.set_position(i, p);
                 hit[i] = Some((k, normal));
             }
+            moved = true;
             local += delta;
         }
     }
