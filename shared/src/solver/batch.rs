@@ -187,6 +187,7 @@ fn project4(q: &Quad, lambda: &mut [[f32; 2]], pos: &mut [Vec3], inv_h2: f32) {
     let rit = ri.transpose();
     let inv_h2 = f32x4::splat(inv_h2);
     let one = f32x4::splat(1.0);
+    let zero = f32x4::splat(0.0);
     let used = q.used as usize;
     // k: the constraint (deviatoric, then hydrostatic), as in `Tet::project`.
     #[allow(clippy::needless_range_loop)]
@@ -227,8 +228,10 @@ fn project4(q: &Quad, lambda: &mut [[f32; 2]], pos: &mut [Vec3], inv_h2: f32) {
             }
         }
         for i in 0..4 {
+            // As in the scalar code, a node without inverse mass keeps its
+            // bits.
             let moved = x[i].add(grads[i].scale(w[i] * dl));
-            x[i] = V3::select(ok, moved, x[i]);
+            x[i] = V3::select(ok & w[i].simd_ne(zero), moved, x[i]);
         }
     }
     for (corner, xi) in q.nodes.iter().zip(&x) {

@@ -7,14 +7,17 @@
 //! positions the earlier ones wrote. But two elements that share no node
 //! commute exactly (neither reads what the other writes), so any order that
 //! keeps, for every node, the original order of the elements touching it
-//! gives the same result. The quads are such an order: an element goes into
-//! a quad only once every earlier element it shares a node with (inner-layer
-//! nodes included) is in an earlier quad, so the four lanes of a quad touch
+//! gives the same result. Only nodes that move count: the inner layer has no
+//! inverse mass and is never written (`Tet::project` skips it), so elements
+//! that share only inner nodes commute too. The quads are such an order: an
+//! element goes into a quad only once every earlier element it shares a
+//! moving node with is in an earlier quad, so the four lanes of a quad write
 //! disjoint nodes. Which of the ready elements go first is free; taking
 //! those with the longest chain of dependants after them (list scheduling)
 //! comes close to the fewest quads possible, the length of the longest
-//! chain: for the default car's 348 elements at N = 60 it needs 103, the
-//! longest chain's length, where filling quads level by level took 122. The spare lanes of a part-filled quad repeat its first
+//! chain: for the default car's 348 elements at N = 60 it needs 93, the
+//! longest chain's length (103 with the inner nodes counted; filling quads
+//! level by level took 122). The spare lanes of a part-filled quad repeat its first
 //! element and write nothing.
 //!
 //! What changes while a car deforms is kept in step with the elements: an
@@ -85,13 +88,15 @@ fn mask(b: bool) -> f32 {
 /// element comes after the earlier elements it shares a node with (see the
 /// module docs): list scheduling on four lanes, the ready elements with the
 /// longest chain of dependants after them first (ties: lower index).
-fn schedule(tets: &[Tet], nodes: usize) -> Vec<Vec<u32>> {
-    // Each element's dependants: the next element touching each of its nodes.
-    let mut last: Vec<Option<u32>> = vec![None; nodes];
+fn schedule(tets: &[Tet], inv_mass: &[f32]) -> Vec<Vec<u32>> {
+    // Each element's dependants: the next element touching each of its
+    // nodes that move (a node without inverse mass is never written).
+    let mut last: Vec<Option<u32>> = vec![None; inv_mass.len()];
     let mut next: Vec<Vec<u32>> = vec![Vec::new(); tets.len()];
     let mut waiting = vec![0u32; tets.len()];
     for (j, t) in tets.iter().enumerate() {
-        let mut preds: Vec<u32> = t.nodes.iter().filter_map(|&n| last[n as usize]).collect();
+        let moving = t.nodes.iter().filter(|&&n| inv_mass[n as usize] != 0.0);
+        let mut preds: Vec<u32> = moving.filter_map(|&n| last[n as usize]).collect();
         preds.sort_unstable();
         preds.dedup();
         for &i in &preds {
@@ -142,7 +147,7 @@ impl Packed {
     pub(super) fn new(tets: &[Tet], inv_mass: &[f32]) -> Self {
         let mut quads = Vec::with_capacity(tets.len() / 4 + 1);
         let mut slot = vec![0u32; tets.len()];
-        for four in schedule(tets, inv_mass.len()) {
+        for four in schedule(tets, inv_mass) {
             let lane = |l: usize| four.get(l).copied().unwrap_or(four[0]);
             let ids = [lane(0), lane(1), lane(2), lane(3)];
             for (l, &t) in four.iter().enumerate() {

@@ -190,7 +190,11 @@ impl Tet {
             }
             *lambda += dl;
             for i in 0..4 {
-                pos[idx[i]] += grads[i] * (w[i] * dl);
+                // A node without inverse mass is never written (adding a
+                // zero could still turn its -0.0 into +0.0).
+                if w[i] != 0.0 {
+                    pos[idx[i]] += grads[i] * (w[i] * dl);
+                }
             }
         }
     }
