@@ -55,6 +55,10 @@ pub enum LabError {
     /// An experiment produced nothing to summarise.
     #[error("{0}")]
     Empty(String),
+    /// Runs of an experiment that must agree (the same simulation stepped
+    /// twice) did not.
+    #[error("runs disagree: {0}")]
+    Inconsistent(String),
 }
 
 impl LabError {

@@ -7,6 +7,12 @@
 //! `bandwidth` (reversing 8 m after each impact), so at any tick some are
 //! crashing and some are driving.
 //!
+//! The tick's share of the budget is the replication's time plus the
+//! world's best time over the runs with as many cars: the world does not
+//! depend on the clients, so those runs step the same world (checked: their
+//! end states' digests agree), and the machine's noise is in the spread of
+//! those times, not in the cost.
+//!
 //! What it does not measure: the clients' own work (other machines; it runs
 //! here, untimed, to acknowledge), QUIC's encryption and sockets (the
 //! server's driver, `crumple-server`), and the accept path (each client
@@ -56,6 +62,8 @@ struct Load {
     world_ms: f64,
     sessions_ms: f64,
     tick_max_ms: f64,
+    /// The world's state digest after the last tick.
+    world_digest: u64,
     /// Of the damage deltas the sessions asked for, the fraction handed
     /// out already encoded (another client had the same baseline).
     shared_fraction: f64,
@@ -131,6 +139,7 @@ fn measure(model: &Arc<CarModel>, cfg: Config, ticks: u64) -> Result<Load, LabEr
         world_ms: per_tick_ms(world_s),
         sessions_ms: per_tick_ms(sessions_s),
         tick_max_ms: max_s * 1000.0,
+        world_digest: world.state_digest().0,
         shared_fraction: (counts(&caches) - timed_from).shared_fraction(),
     })
 }
@@ -190,6 +199,23 @@ pub fn run(opts: &RunOptions) -> Result<Value, LabError> {
     )?;
     pb.inc(1);
     pb.finish_and_clear();
+    // The world's work depends on the cars alone (the links never feed back
+    // into it): every run of 64 cars steps the same world, tick for tick,
+    // so the best of their world times is its cost on this machine, the
+    // others having met a busier host (on the 2-core machines these are run
+    // on, the same world took 5.6 to 8.9 ms a tick from one run to the next).
+    let same: Vec<&Load> = (loads.iter().chain([&unshared, &lossy]))
+        .filter(|l| l.cars == largest.cars)
+        .collect();
+    if same.iter().any(|l| l.world_digest != largest.world_digest) {
+        return Err(LabError::Inconsistent(format!(
+            "serverload: the {}-car worlds ended in different states",
+            largest.cars
+        )));
+    }
+    let world_runs: Vec<f64> = same.iter().map(|l| l.world_ms).collect();
+    let world_best = world_runs.iter().copied().fold(f64::INFINITY, f64::min);
+    let fraction = |l: &Load| (world_best + l.sessions_ms) / BUDGET_MS;
     let mut csv = Csv::new(&COLUMNS);
     for l in &loads {
         csv.row(&[
@@ -213,8 +239,9 @@ pub fn run(opts: &RunOptions) -> Result<Value, LabError> {
         "control_points": CONTROL_POINTS,
         "timed_ticks": ticks,
         "budget_ms": round(BUDGET_MS, 3),
-        "tick_budget_fraction_64_cars_64_clients": round(largest.tick_ms() / BUDGET_MS, 3),
-        "world_ms_64_cars": round(largest.world_ms, 3),
+        "tick_budget_fraction_64_cars_64_clients": round(fraction(largest), 3),
+        "world_ms_64_cars": round(world_best, 3),
+        "world_ms_64_cars_runs": world_runs.iter().map(|&w| round(w, 3)).collect::<Vec<_>>(),
         "deforming_cars_64_cars": round(largest.deforming_cars, 2),
         "sessions_ms_64_cars_64_clients": round(largest.sessions_ms, 3),
         "session_us_per_client_64_cars": round(largest.sessions_ms * 1000.0 / f64::from(largest.clients), 1),
@@ -222,7 +249,7 @@ pub fn run(opts: &RunOptions) -> Result<Value, LabError> {
         "sessions_ms_64_cars_64_clients_unshared": round(unshared.sessions_ms, 3),
         "sharing_speedup_sessions_64_cars_64_clients": round(unshared.sessions_ms / largest.sessions_ms, 2),
         "lossy_link_loss": LOSSY,
-        "tick_budget_fraction_64_cars_64_clients_lossy": round(lossy.tick_ms() / BUDGET_MS, 3),
+        "tick_budget_fraction_64_cars_64_clients_lossy": round(fraction(&lossy), 3),
         "sessions_ms_64_cars_64_clients_lossy": round(lossy.sessions_ms, 3),
         "shared_delta_fraction_64_cars_64_clients_lossy": round(lossy.shared_fraction, 3),
         "runs": loads.iter().map(|l| json!({

@@ -254,6 +254,23 @@ fn serverload_quick_times_the_world_and_every_client_session() {
     let v = run("serverload", dir.path());
     assert_eq!(v["experiment"], "serverload");
     assert!(num(&v, "tick_budget_fraction_64_cars_64_clients") > 0.0);
+    // The world's cost is the best of the four runs that step the same
+    // 64-car world (64 x 8, 64 x 64, unshared, lossy), and the fraction is
+    // it plus the 64 x 64 sessions over the budget.
+    let worlds: Vec<f64> = v["world_ms_64_cars_runs"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|w| w.as_f64().unwrap())
+        .collect();
+    assert_eq!(worlds.len(), 4, "{v}");
+    let best = worlds.iter().copied().fold(f64::INFINITY, f64::min);
+    assert!((num(&v, "world_ms_64_cars") - best).abs() < 1e-3, "{v}");
+    let fraction = (best + num(&v, "sessions_ms_64_cars_64_clients")) / num(&v, "budget_ms");
+    assert!(
+        (num(&v, "tick_budget_fraction_64_cars_64_clients") - fraction).abs() < 2e-3,
+        "{v}"
+    );
     let runs = v["runs"].as_array().unwrap();
     assert_eq!(runs.len(), 4, "{v}");
     let at = |cars: u64, clients: u64| {
