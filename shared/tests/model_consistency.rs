@@ -2,15 +2,18 @@
 //! mass, and its contacts hold at any speed: crush does not depend on the
 //! mass (stiffness per unit mass), no control point carries 20× another's
 //! mass at any level of detail, the dented collision hull neither lifts
-//! the car nor tips it over, and no control point passes through a wall or
-//! a post up to 300 km/h.
+//! the car nor tips it over, only the structure pushes a car back from a
+//! wall (the wheels never stand on it), and no control point passes through
+//! a wall or a post up to 300 km/h.
 
 #![allow(clippy::unwrap_used)] // tests unwrap what they set up
 
 mod cars_support;
 
 use crumple_shared::mesh::{default_car, RenderMesh};
-use crumple_shared::scenario::{crash_model, crash_world, run_crash, Barrier, CrashConfig};
+use crumple_shared::scenario::{
+    crash_model, crash_world, run_crash, run_crash_with, Barrier, CrashConfig,
+};
 use crumple_shared::world::{CarId, CarInput, World};
 use glam::Vec3;
 
@@ -41,6 +44,48 @@ fn crush_does_not_depend_on_the_cars_mass() {
         (light - heavy).abs() < 0.03 * light,
         "870 kg: {light} m, 1570 kg: {heavy} m"
     );
+}
+
+/// While a car drives into a wall, its body's change of velocity each tick
+/// is what its structure's contacts gave it (plus the little the wheels and
+/// gravity do). Once the crush reaches the front wheels, which are fixed to
+/// the body, their suspension rays reached the wall, took its side for
+/// ground and pushed the car back with the suspension's capped force,
+/// whatever the car's mass: the 920 kg Evo kitcar at 56 km/h and N = 250
+/// took 8.9 g beyond its structure's push at the peak (33.9 g against 25.0),
+/// the 1700 kg Evo super500 4.8 g.
+#[test]
+fn only_the_structure_pushes_a_car_back_from_a_wall() {
+    for name in ["evo_kitcar", "evo_super500"] {
+        let car = cars_support::trigger(name);
+        let cfg = CrashConfig {
+            speed_kmh: 56.0,
+            control_points: 250,
+            mass_kg: car.mass_kg,
+            ..CrashConfig::default()
+        };
+        let (dt, g) = (cfg.sim.dt, 9.81);
+        let mut last: Option<f32> = None;
+        let mut worst_g = 0.0f32;
+        run_crash_with(&car.mesh, &cfg, &mut |world, inputs| {
+            let id = inputs[0].0;
+            let stats = world.step(inputs);
+            let v = world.snapshot(id).unwrap().linvel.x;
+            let pushed = world.contact_impulse(id).unwrap().linear_ns.x / car.mass_kg;
+            // Every tick that starts with the car moving into the wall (it
+            // backs off after).
+            if let Some(before) = last.filter(|&b| b > 0.0) {
+                worst_g = worst_g.max(((v - before) - pushed).abs() / dt / g);
+            }
+            last = Some(v);
+            stats
+        })
+        .unwrap();
+        assert!(
+            worst_g < 1.0,
+            "{name}: {worst_g:.2} g beyond what the structure gave"
+        );
+    }
 }
 
 /// The embedded car and every Trigger Rally car.

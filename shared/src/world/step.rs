@@ -4,7 +4,7 @@ use glam::Vec3;
 use parry3d::bounding_volume::Aabb;
 use parry3d::math::Pose;
 use parry3d::shape::HalfSpace;
-use rapier3d::prelude::{ColliderHandle, ColliderSet, QueryFilter, SharedShape};
+use rapier3d::prelude::{Collider, ColliderHandle, ColliderSet, QueryFilter, SharedShape};
 
 use super::car::Car;
 use super::contact::{self, Target};
@@ -121,11 +121,27 @@ impl World {
                     0.0
                 };
             }
+            // A wheel stands on what is below it, never on an obstacle
+            // that rises above its mount: once the structure in front of a
+            // wheel is crushed, the wheel (fixed to the body) reaches the
+            // wall, and its ray would take the wall's side for ground and
+            // push the car back with the suspension's force (up to 40 kN a
+            // wheel, whatever the car's mass). A low box or ramp step stays
+            // drivable.
+            let pose = *self.physics.bodies[car.body].position();
+            let lowest_mount = (car.vehicle.wheels().iter())
+                .map(|w| (pose * w.chassis_connection_point_cs).y)
+                .fold(f32::INFINITY, f32::min);
+            let below = |_: ColliderHandle, c: &Collider| {
+                c.user_data >> 64 != KIND_OBSTACLE >> 64 || c.compute_aabb().maxs.y <= lowest_mount
+            };
             let q = self.physics.broad_phase.as_query_pipeline_mut(
                 self.physics.narrow_phase.query_dispatcher(),
                 &mut self.physics.bodies,
                 &mut self.physics.colliders,
-                QueryFilter::exclude_dynamic().exclude_rigid_body(car.body),
+                QueryFilter::exclude_dynamic()
+                    .exclude_rigid_body(car.body)
+                    .predicate(&below),
             );
             car.vehicle.update_vehicle(dt, q);
         }
