@@ -48,8 +48,9 @@ pub(super) fn prism_starts(prism: &[u32]) -> Vec<u32> {
 /// [`prism_starts`]) whose mean strain passes its mean limit, both weighted
 /// by the elements' rest volumes: each of its elements past its own limit
 /// flows by its own excess (and an element past [`OVERSTRAIN`] times its
-/// limit flows whatever its prism does). Writes only the elements; no
-/// allocation.
+/// limit flows whatever its prism does). Writes only the elements, and
+/// appends the index of every element that flowed to `yielded` (no
+/// allocation once it has grown to the most that flow in a substep).
 pub(super) fn flow_prisms(
     tets: &mut [Tet],
     norms: &[f32],
