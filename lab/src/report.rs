@@ -475,11 +475,14 @@ pub fn write(out: &Path) -> Result<Value, LabError> {
                 let _ = writeln!(
                     md,
                     "\nTargets: car-car/wall crush ratio 0.8..1.2 (50 + 50 km/h vs 50 km/h); \
-                     slide at 60 km/h, 10°: front within 2 cm, side dented; rollover off a \
-                     one-sided ramp at 80 km/h: the car rolls (tilt > 90°), the roof is dented, finite.\n\n\
+                     slide at 60 km/h, 10°: front within 2 cm, side dented; rollover off the \
+                     FMVSS 208 / SAE J2114 dolly (rolled 23°, 48 km/h sideways): the car rolls \
+                     (tilt > 90°), the roof is dented, finite. SSF: static stability factor \
+                     (track / 2 × centre-of-mass height; production cars 1.0-1.5), which decides \
+                     whether the dolly rolls a car.\n\n\
                      | car | kg | car-car/wall | car-car crush m | wall crush m | slide front m | \
-                     slide side dent m | roof crush m | rollover tilt ° | rolled | finite | meets |\n|{}",
-                    "---|".repeat(12)
+                     slide side dent m | SSF | roof crush m | rollover tilt ° | rolled | finite | meets |\n|{}",
+                    "---|".repeat(13)
                 );
                 for c in s["per_car"].as_array().cloned().unwrap_or_default() {
                     row(
@@ -492,6 +495,7 @@ pub fn write(out: &Path) -> Result<Value, LabError> {
                             "wall_crush_m",
                             "slide_front_crush_m",
                             "slide_side_dent_m",
+                            "static_stability_factor",
                             "rollover_roof_crush_m",
                             "rollover_max_tilt_deg",
                             "rollover_rolled",

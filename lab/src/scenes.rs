@@ -7,15 +7,18 @@
 //! - a car sliding along a wall at 60 km/h and 10° dents its side
 //!   (`slide_side_dent_m` > 0) and leaves its front within 2 cm
 //!   (`slide_front_crush_m`);
-//! - a car launched by a one-sided ramp at 80 km/h rolls, dents its roof
-//!   (`rollover_roof_crush_m` > 0) and stays finite (`rollover_finite`).
+//! - a car thrown sideways off the FMVSS 208 / SAE J2114 dolly (rolled 23°,
+//!   48 km/h) rolls, dents its roof (`rollover_roof_crush_m` > 0) and stays
+//!   finite (`rollover_finite`); whether it rolls depends on its static
+//!   stability factor (`static_stability_factor`, reported per car), as it
+//!   does for real cars.
 //!
 //! The scenes are `crumple_shared::scenario::{run_car_car, run_wall_slide,
 //! run_rollover}`, at each car's own mass, N = 60, the default solver.
 
 use crumple_shared::scenario::{
-    run_car_car, run_rollover, run_wall_slide, CarCarReport, CrashConfig, RolloverReport,
-    SlideReport,
+    crash_model, run_car_car, run_rollover, run_wall_slide, CarCarReport, CrashConfig,
+    RolloverReport, SlideReport,
 };
 use serde_json::{json, Value};
 
@@ -33,8 +36,6 @@ pub const SLIDE_KMH: f32 = 60.0;
 pub const SLIDE_DEG: f32 = 10.0;
 /// Largest front crush in the slide, m.
 pub const SLIDE_FRONT_MAX_M: f32 = 0.02;
-/// Rollover speed, km/h.
-pub const ROLLOVER_KMH: f32 = 80.0;
 
 /// The three scenes of one car.
 #[derive(Clone, Debug)]
@@ -47,8 +48,11 @@ pub struct CarScenes {
     pub car_car: CarCarReport,
     /// Slide along the wall.
     pub slide: SlideReport,
-    /// Rollover.
+    /// Rollover off the dolly.
     pub rollover: RolloverReport,
+    /// The car's static stability factor (track over twice the centre of
+    /// mass's height): the dolly rolls the cars low in it.
+    pub static_stability_factor: f32,
 }
 
 impl CarScenes {
@@ -111,6 +115,7 @@ impl CarScenes {
             "rollover_rolled": self.rollover.rolled,
             "rollover_max_tilt_deg": r3(self.rollover.run.max_roll_pitch_deg),
             "rollover_clamped_points": self.rollover.run.clamped_points,
+            "static_stability_factor": r3(self.static_stability_factor),
             "checks": checks,
             "meets_targets": self.meets_targets(),
         })
@@ -133,7 +138,8 @@ pub fn car_scenes(
         mass_kg,
         car_car: run_car_car(mesh, &cfg(CAR_CAR_KMH))?,
         slide: run_wall_slide(mesh, &cfg(SLIDE_KMH), SLIDE_DEG)?,
-        rollover: run_rollover(mesh, &cfg(ROLLOVER_KMH))?,
+        rollover: run_rollover(mesh, &cfg(CAR_CAR_KMH))?,
+        static_stability_factor: crash_model(mesh, &cfg(CAR_CAR_KMH))?.static_stability_factor(),
     })
 }
 
@@ -160,6 +166,7 @@ pub fn run(opts: &RunOptions) -> Result<Value, LabError> {
         "rollover_roof_crush_m",
         "rollover_max_tilt_deg",
         "rollover_finite",
+        "static_stability_factor",
         "meets_targets",
     ]);
     for r in &results {
@@ -175,6 +182,7 @@ pub fn run(opts: &RunOptions) -> Result<Value, LabError> {
             f(f64::from(r.rollover.rollover_roof_crush_m)),
             f(f64::from(r.rollover.run.max_roll_pitch_deg)),
             r.rollover.rollover_finite.to_string(),
+            f(f64::from(r.static_stability_factor)),
             r.meets_targets().to_string(),
         ]);
     }

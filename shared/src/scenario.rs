@@ -5,8 +5,8 @@
 //! - [`run_car_car`]: two identical cars head-on, each at the impact speed,
 //!   against one car into the wall at that speed (the textbook equivalence);
 //! - [`run_wall_slide`]: a car sliding along a wall at a shallow angle;
-//! - [`run_rollover`]: a car driven with its left wheels up a ramp, rolling
-//!   over onto a (thin, rigid) apron.
+//! - [`run_rollover`]: a car thrown sideways off a tilted dolly (the dolly
+//!   rollover of FMVSS 208), rolling over onto a (thin, rigid) apron.
 //!
 //! Every scene records, per car and tick: finiteness, the deviation bound,
 //! the body's tilt, its mechanical energy (kinetic plus gravitational) while
@@ -586,7 +586,7 @@ pub fn run_wall_slide(
     })
 }
 
-/// A rollover off a ramp.
+/// A rollover off the dolly.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct RolloverReport {
     /// The run.
@@ -600,79 +600,94 @@ pub struct RolloverReport {
     pub rolled: bool,
 }
 
-/// The ramp of the rollover scene: a staircase of rigid boxes under the
-/// car's left wheels, rising from the apron to `height_m` over `length_m`
-/// and ending abruptly, standing on a rigid apron that covers the floor.
-/// The default rises 1 m over 5 m (11°): at 80 km/h it throws the default
-/// car into a full roll (over 10 m, 5.7°, the car tilts 80° and lands on
-/// its wheels).
+/// The dolly rollover of FMVSS 208 and SAE J2114 (the test by which US
+/// regulation rolls a car): the car stands across a dolly, rolled `tilt_deg` with its
+/// leading side low, and leaves it sideways at `speed_kmh` when the dolly
+/// stops; its low side's tyres trip on the ground and it rolls if its
+/// static stability factor ([`CarModel::static_stability_factor`]) is low
+/// enough (production cars: 1.0-1.5; the default car 1.40). Here the
+/// car starts in flight with its lowest point `lift_m` above a rigid apron
+/// that covers the floor (the apron is an obstacle, so the landings dent
+/// the car; the ground below it is not).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-pub struct Ramp {
-    /// Height of the top above the apron, m.
-    pub height_m: f32,
-    /// Length, m.
-    pub length_m: f32,
-    /// Steps (each rises `height_m / steps`).
-    pub steps: u32,
-    /// Thickness of the apron, m. The ground itself is not a deformation
-    /// contact (the rigid hull rests on it); the apron is an obstacle, so a
-    /// car landing on it is dented by the model. It is thinner than the
-    /// ride height, so the car starts clear of it.
+pub struct Dolly {
+    /// Roll at the launch, degrees (leading side low).
+    pub tilt_deg: f32,
+    /// Sideways speed at the launch, km/h.
+    pub speed_kmh: f32,
+    /// Height of the car's lowest point above the apron at the launch, m.
+    pub lift_m: f32,
+    /// Thickness of the apron, m (thinner than the ride height).
     pub apron_m: f32,
 }
 
-impl Default for Ramp {
+impl Default for Dolly {
+    /// FMVSS 208's figures: 23° and 48 km/h (30 mph); launched 0.1 m up.
     fn default() -> Self {
         Self {
-            height_m: 1.0,
-            length_m: 5.0,
-            steps: 30,
+            tilt_deg: 23.0,
+            speed_kmh: 48.0,
+            lift_m: 0.1,
             apron_m: 0.08,
         }
     }
 }
 
-/// Runs a car at `cfg.speed_kmh` with its left wheels up the default
-/// [`Ramp`], so that it is launched rolling; it lands on the apron, then
-/// brakes and settles.
+/// Runs a car off the default [`Dolly`]: it rolls over on the apron (if its
+/// centre of mass is high enough for its track), then brakes and settles
+/// (`cfg.speed_kmh` is not used: the dolly sets the speed).
 pub fn run_rollover(mesh: &RenderMesh, cfg: &CrashConfig) -> Result<RolloverReport, WorldError> {
-    run_rollover_on(mesh, cfg, &Ramp::default())
+    run_rollover_on(mesh, cfg, &Dolly::default())
 }
 
-/// [`run_rollover`] on a given ramp.
+/// [`run_rollover`] off a given dolly.
 pub fn run_rollover_on(
     mesh: &RenderMesh,
     cfg: &CrashConfig,
-    ramp: &Ramp,
+    dolly: &Dolly,
 ) -> Result<RolloverReport, WorldError> {
     let step = &mut |world: &mut World, inputs: &[(CarId, CarInput)]| world.step(inputs);
     let model = crash_model(mesh, cfg)?;
-    let (lo, hi) = model.bounds;
-    // The ramp spans the left half of the car and a metre beyond (left is
-    // -Z), so the left wheels stay on it if the car drifts.
-    let half_w = 0.5 * (hi.z - lo.z);
-    let ramp_z = -0.5 * (half_w + 1.0);
-    let ramp_half_z = 0.5 * (half_w + 1.0);
-    // The ramp starts after the car has settled on its suspension (0.7 s).
-    let start = hi.x + cfg.gap_m + cfg.speed_kmh / 3.6 * 0.7;
-    let run_len = ramp.length_m / ramp.steps.max(1) as f32;
     let mut world = empty_world(cfg)?;
-    for i in 0..ramp.steps.max(1) {
-        let h = ramp.apron_m + ramp.height_m * (i + 1) as f32 / ramp.steps.max(1) as f32;
-        world.add_obstacle(Obstacle::Box {
-            centre: Vec3::new(start + (i as f32 + 0.5) * run_len, 0.0, ramp_z),
-            half_extents: Vec3::new(0.5 * run_len, 0.5 * h, ramp_half_z),
-            yaw: 0.0,
-        })?;
-    }
-    let far = cfg.speed_kmh / 3.6 * 4.0 + 20.0;
+    let far = dolly.speed_kmh / 3.6 * 4.0 + 20.0;
     world.add_obstacle(Obstacle::Box {
-        centre: Vec3::new(0.5 * far, 0.0, 0.0),
-        half_extents: Vec3::new(0.5 * far + 2.0 * (hi.x - lo.x), 0.5 * ramp.apron_m, far),
+        centre: Vec3::ZERO,
+        half_extents: Vec3::new(far, 0.5 * dolly.apron_m, far),
         yaw: 0.0,
     })?;
-    let car = spawn_at_origin(&mut world, model, 0.0, cfg)?;
+    let points = model.control.rest.clone();
+    let car = world.spawn_car(
+        model,
+        Spawn {
+            position: Vec3::ZERO,
+            yaw: 0.0,
+            speed_m_s: 0.0,
+        },
+    )?;
+    // The car travels towards its left (-Z) with its left side low.
+    let rotation = glam::Quat::from_rotation_x(-dolly.tilt_deg.to_radians());
+    let lowest = points
+        .iter()
+        .map(|&p| (rotation * p).y)
+        .fold(f32::INFINITY, f32::min);
+    let start = world.snapshot(car)?;
+    world.place(
+        car,
+        CarSnapshot {
+            position: Vec3::new(0.0, dolly.apron_m + dolly.lift_m - lowest, 0.0),
+            rotation,
+            linvel: Vec3::new(0.0, 0.0, -dolly.speed_kmh / 3.6),
+            angvel: Vec3::ZERO,
+            ..start
+        },
+    )?;
     let run = impact_and_settle(world, car, step, Impact::For(4.0), cfg)?;
+    Ok(rollover_report(run))
+}
+
+/// The rollover figures of a run: the roof is the top quarter of the
+/// control points at rest.
+fn rollover_report(run: CrashReport) -> RolloverReport {
     let order = sorted_by(&run.rest_points, |p| p.y);
     let quarter = (order.len() / 4).max(1);
     let roof = &order[order.len() - quarter..];
@@ -681,12 +696,12 @@ pub fn run_rollover_on(
         .map(|&i| -run.damage[i].to_metres().y)
         .sum::<f32>()
         / roof.len() as f32;
-    Ok(RolloverReport {
+    RolloverReport {
         rollover_roof_crush_m: roof_crush,
         rollover_finite: run.finite && run.max_deviation_ok,
         rolled: run.max_roll_pitch_deg > 90.0,
         run,
-    })
+    }
 }
 
 #[cfg(test)]

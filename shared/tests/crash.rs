@@ -260,12 +260,41 @@ fn same_crash_same_digest() {
     assert_eq!(a.damage, b.damage);
 }
 
+/// The dolly rollover (FMVSS 208 / SAE J2114: rolled 23°, thrown sideways
+/// at 48 km/h) rolls the default car, whose static stability factor (1.40)
+/// is a production car's: it turns past 90°, stays finite and within the
+/// deviation bound, never gains energy and dents what lands (every point's
+/// permanent displacement stays below 0.2 m, far from the 1.2 m clamp).
+#[test]
+fn the_dolly_rolls_the_default_car_over_and_it_stays_whole() {
+    let mesh = default_car();
+    let cfg = CrashConfig::default();
+    let ssf = crumple_shared::scenario::crash_model(&mesh, &cfg)
+        .unwrap()
+        .static_stability_factor();
+    assert!((1.0..1.5).contains(&ssf), "static stability factor {ssf}");
+    let r = run_rollover(&mesh, &cfg).unwrap();
+    assert!(
+        r.rolled && r.rollover_finite && r.run.clamped_points == 0,
+        "tilt {:.0}°, finite {}, clamped {}",
+        r.run.max_roll_pitch_deg,
+        r.rollover_finite,
+        r.run.clamped_points
+    );
+    assert!(
+        r.run.max_energy_ratio <= 1.01 && r.run.max_displacement_m < 0.2,
+        "energy ratio {:.3}, largest displacement {:.3} m",
+        r.run.max_energy_ratio,
+        r.run.max_displacement_m
+    );
+}
+
 /// The paper's other scenes on the default car: two cars head-on at 50 km/h
 /// each crush within ±20 % of one car into the wall at 50 km/h; a slide
 /// along a wall at 60 km/h and 10° dents the side and leaves the front
-/// within 2 cm; a rollover off a ramp dents the roof and stays finite.
+/// within 2 cm; a rollover off the dolly dents the roof and stays finite.
 #[test]
-#[ignore = "issue 7 open: the slide's front moves 2.3 cm (target 2 cm); the car rolls off the ramp (179°) but its roof crush is -2.2 cm"]
+#[ignore = "issue 7 open: the slide's front moves 2.3 cm (target 2 cm); the dolly rollover passes, with a roof crush of 0.3 mm"]
 fn paper_scenes_on_the_default_car() {
     let mesh = default_car();
     let cfg = |v: f32| CrashConfig {

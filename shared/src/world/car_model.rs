@@ -142,6 +142,17 @@ impl CarModel {
         )
     }
 
+    /// NHTSA's static stability factor T / 2h: half the track width over the
+    /// centre of mass's height above the ground as the car stands (spawned
+    /// on its wheels). The lateral acceleration, in g, that tips a rigid car
+    /// onto two wheels: the lower, the more easily it rolls.
+    pub fn static_stability_factor(&self) -> f32 {
+        let [right, left, ..] = self.wheel_hubs();
+        let track = right.z - left.z;
+        let height = -self.bounds.0.y + super::sim_world::SPAWN_CLEARANCE_M;
+        track / (2.0 * height)
+    }
+
     /// Wheel hub positions in the car frame: front right, front left, rear
     /// right, rear left (+Z is the car's right) (wheelbase 62 % of the length, track 84 % of the width).
     pub fn wheel_hubs(&self) -> [Vec3; 4] {

@@ -15,7 +15,8 @@ pub enum WorldError {
     /// An obstacle has non-finite or non-positive numbers.
     #[error("invalid obstacle: {0}")]
     Obstacle(String),
-    /// A spawn position, yaw or speed is not finite.
+    /// A spawn position, yaw or speed, or a placement, is not finite (or a
+    /// placement's rotation is not a unit quaternion).
     #[error("invalid spawn: {0}")]
     Spawn(String),
     /// The car id does not exist.

@@ -102,7 +102,7 @@ const SUSPENSION_REST_M: f32 = 0.25;
 /// the static sag (g / 4 / stiffness = 8 cm) leaves about 12 cm of clearance.
 const MOUNT_ABOVE_HUB_M: f32 = 0.05;
 /// Ride height of the lowest body point over the ground at spawn, m.
-const SPAWN_CLEARANCE_M: f32 = 0.12;
+pub(super) const SPAWN_CLEARANCE_M: f32 = 0.12;
 
 /// Cars and obstacles at a fixed tick. See the module docs.
 pub struct World {
@@ -276,6 +276,37 @@ impl World {
             impulse: ContactImpulse::default(),
         });
         Ok(id)
+    }
+
+    /// Puts a car's body at `snapshot`'s pose with its velocities (a
+    /// respawn, or a scene that starts in flight, as a car thrown off a
+    /// dolly); its deformation and damage are kept, and it wakes. Typed
+    /// error for an unknown car or a non-finite or non-unit state.
+    pub fn place(&mut self, id: CarId, snapshot: CarSnapshot) -> Result<(), WorldError> {
+        let CarSnapshot {
+            position,
+            rotation,
+            linvel,
+            angvel,
+            ..
+        } = snapshot;
+        let unit = rotation.is_finite() && (rotation.length() - 1.0).abs() < 1e-4;
+        if !(unit && position.is_finite() && linvel.is_finite() && angvel.is_finite()) {
+            return Err(WorldError::Spawn(format!("{snapshot:?}")));
+        }
+        let car = self
+            .cars
+            .get_mut(id.0 as usize)
+            .ok_or(WorldError::NoSuchCar(id.0))?;
+        let rb = &mut self.physics.bodies[car.body];
+        rb.set_position(Pose::from_parts(position, rotation.normalize()), true);
+        rb.set_linvel(linvel, true);
+        rb.set_angvel(angvel, true);
+        car.asleep = false;
+        car.settled_ticks = 0;
+        car.settle_anchor = None;
+        self.queries_stale = true;
+        Ok(())
     }
 
     /// The parameters.
