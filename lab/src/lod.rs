@@ -6,9 +6,15 @@
 //! 50 km/h, RMS over the render mesh against the car's converged reference
 //! skinned with the same settings; XPBD, the default skin alpha 4, k 8);
 //! the cost is the measured simulation µs per car per tick plus the skin
-//! rebuilds. A budget below a car's skinning floor at every N of the sweep
-//! has no answer (`null`).
+//! rebuilds. Substep counts below what the stability bound takes anyway give
+//! the same run (the same damage digest in both scenes; a different substep
+//! count moves the damage): such options of one N did the same work, so they
+//! share the lowest cost measured among them (timing noise, up to 5× on a
+//! loaded host, would otherwise choose between them), and the fewest
+//! substeps stand for them. A budget below a car's skinning floor at every
+//! N of the sweep has no answer (`null`).
 
+use crumple_shared::digest::Digester;
 use crumple_shared::solver::SolverKind;
 use serde_json::{json, Value};
 
@@ -33,8 +39,14 @@ pub struct LodOption {
     pub sim_err_mm: f64,
     /// Skinning floor, mm.
     pub floor_mm: f64,
-    /// Cost per car per tick, µs.
+    /// Cost per car per tick, µs: the lowest measured among the options of
+    /// this N with the same results ([`share_costs`]).
     pub cost_us: f64,
+    /// This option's own measurement, µs.
+    pub measured_us: f64,
+    /// Digest of the two scenes' damage digests (the same damage, the same
+    /// run and the same work).
+    pub digest: u64,
 }
 
 impl LodOption {
@@ -46,16 +58,41 @@ impl LodOption {
             "sim_error_mm": round(self.sim_err_mm, 3),
             "skin_floor_mm": round(self.floor_mm, 3),
             "cost_us": round(self.cost_us, 2),
+            "measured_us": round(self.measured_us, 2),
         })
     }
 }
 
-/// The cheapest option within `budget_mm`.
+/// Gives every option the lowest cost measured among the options of its N
+/// whose runs ended in the same state (they took the same substeps, so
+/// they did the same work).
+pub fn share_costs(options: &mut [LodOption]) {
+    let costs: Vec<f64> = options
+        .iter()
+        .map(|o| {
+            options
+                .iter()
+                .filter(|p| p.n == o.n && p.digest == o.digest)
+                .map(|p| p.measured_us)
+                .fold(f64::INFINITY, f64::min)
+        })
+        .collect();
+    for (o, c) in options.iter_mut().zip(costs) {
+        o.cost_us = c;
+    }
+}
+
+/// The cheapest option within `budget_mm` (ties: fewer points, then fewer
+/// substeps).
 pub fn cheapest(options: &[LodOption], budget_mm: f64) -> Option<LodOption> {
     options
         .iter()
         .filter(|o| o.rms_mm <= budget_mm)
-        .min_by(|a, b| a.cost_us.total_cmp(&b.cost_us).then(a.n.cmp(&b.n)))
+        .min_by(|a, b| {
+            (a.cost_us.total_cmp(&b.cost_us))
+                .then(a.n.cmp(&b.n))
+                .then(a.substeps.cmp(&b.substeps))
+        })
         .copied()
 }
 
@@ -93,6 +130,7 @@ pub fn run(opts: &RunOptions, budgets_mm: &[f64]) -> Result<Value, LabError> {
         "sim_error_mm",
         "skin_floor_mm",
         "cost_us",
+        "measured_us",
     ]);
     let mut choices = Csv::new(&[
         "car",
@@ -125,26 +163,36 @@ pub fn run(opts: &RunOptions, budgets_mm: &[f64]) -> Result<Value, LabError> {
                     reports.push(rep);
                 }
                 let (rms_mm, _, _, skin_us) = eval.skinned_error(&reports, DEFAULT_SKIN)?;
-                let o = LodOption {
+                let mut d = Digester::new();
+                for r in &reports {
+                    d.u64(r.state_digest.0);
+                }
+                let measured_us = us + skin_us * changed;
+                options.push(LodOption {
                     n,
                     substeps,
                     rms_mm,
                     sim_err_mm: eval.sim_error_mm(&reports),
                     floor_mm: eval.floor_mm(&reports[0].rest_points, DEFAULT_SKIN)?,
-                    cost_us: us + skin_us * changed,
-                };
-                table.row(&[
-                    c.car.name.clone(),
-                    n.to_string(),
-                    substeps.to_string(),
-                    f(o.rms_mm),
-                    f(o.sim_err_mm),
-                    f(o.floor_mm),
-                    f(o.cost_us),
-                ]);
-                options.push(o);
+                    cost_us: measured_us,
+                    measured_us,
+                    digest: d.finish().0,
+                });
                 pb.inc(1);
             }
+        }
+        share_costs(&mut options);
+        for o in &options {
+            table.row(&[
+                c.car.name.clone(),
+                o.n.to_string(),
+                o.substeps.to_string(),
+                f(o.rms_mm),
+                f(o.sim_err_mm),
+                f(o.floor_mm),
+                f(o.cost_us),
+                f(o.measured_us),
+            ]);
         }
         let mut picks = Vec::new();
         for &b in budgets_mm {
@@ -183,4 +231,42 @@ pub fn run(opts: &RunOptions, budgets_mm: &[f64]) -> Result<Value, LabError> {
         "substeps": subs,
         "per_car": per_car,
     }))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn option(n: u32, substeps: u32, measured_us: f64, digest: u64) -> LodOption {
+        LodOption {
+            n,
+            substeps,
+            rms_mm: 20.0,
+            sim_err_mm: 20.0,
+            floor_mm: 10.0,
+            cost_us: measured_us,
+            measured_us,
+            digest,
+        }
+    }
+
+    /// Options of one N with the same runs share their lowest measurement
+    /// and the fewest substeps stand for them; a different run, or another
+    /// N with the same digest, keeps its own.
+    #[test]
+    fn the_same_run_costs_the_same_whatever_the_timer_said() {
+        let mut o = vec![
+            option(60, 2, 2339.0, 7),
+            option(60, 4, 442.0, 7),
+            option(60, 8, 1390.0, 7),
+            option(60, 16, 1509.0, 9),
+            option(120, 2, 4103.0, 7),
+        ];
+        share_costs(&mut o);
+        let costs: Vec<f64> = o.iter().map(|p| p.cost_us).collect();
+        assert_eq!(costs, [442.0, 442.0, 442.0, 1509.0, 4103.0]);
+        let pick = cheapest(&o, 25.0).unwrap();
+        assert_eq!((pick.n, pick.substeps, pick.measured_us), (60, 2, 2339.0));
+        assert!(cheapest(&o, 10.0).is_none());
+    }
 }
