@@ -17,8 +17,8 @@
 //! run_rollover}`, at each car's own mass, N = 60, the default solver.
 
 use crumple_shared::scenario::{
-    crash_model, run_car_car, run_rollover, run_wall_slide, CarCarReport, CrashConfig,
-    RolloverReport, SlideReport,
+    run_car_car, run_rollover, run_wall_slide, CarCarReport, CrashConfig, Dolly, RolloverReport,
+    SlideReport,
 };
 use serde_json::{json, Value};
 
@@ -50,9 +50,6 @@ pub struct CarScenes {
     pub slide: SlideReport,
     /// Rollover off the dolly.
     pub rollover: RolloverReport,
-    /// The car's static stability factor (track over twice the centre of
-    /// mass's height): the dolly rolls the cars low in it.
-    pub static_stability_factor: f32,
 }
 
 impl CarScenes {
@@ -115,7 +112,7 @@ impl CarScenes {
             "rollover_rolled": self.rollover.rolled,
             "rollover_max_tilt_deg": r3(self.rollover.run.max_roll_pitch_deg),
             "rollover_clamped_points": self.rollover.run.clamped_points,
-            "static_stability_factor": r3(self.static_stability_factor),
+            "static_stability_factor": r3(self.rollover.static_stability_factor),
             "checks": checks,
             "meets_targets": self.meets_targets(),
         })
@@ -138,8 +135,7 @@ pub fn car_scenes(
         mass_kg,
         car_car: run_car_car(mesh, &cfg(CAR_CAR_KMH))?,
         slide: run_wall_slide(mesh, &cfg(SLIDE_KMH), SLIDE_DEG)?,
-        rollover: run_rollover(mesh, &cfg(CAR_CAR_KMH))?,
-        static_stability_factor: crash_model(mesh, &cfg(CAR_CAR_KMH))?.static_stability_factor(),
+        rollover: run_rollover(mesh, &cfg(Dolly::default().speed_kmh))?,
     })
 }
 
@@ -182,7 +178,7 @@ pub fn run(opts: &RunOptions) -> Result<Value, LabError> {
             f(f64::from(r.rollover.rollover_roof_crush_m)),
             f(f64::from(r.rollover.run.max_roll_pitch_deg)),
             r.rollover.rollover_finite.to_string(),
-            f(f64::from(r.static_stability_factor)),
+            f(f64::from(r.rollover.static_stability_factor)),
             r.meets_targets().to_string(),
         ]);
     }

@@ -129,10 +129,11 @@ fn bot_pile(seed: u64) -> Vec<(u64, bool)> {
 /// for ever). Every car must sleep, its damage settled, within 7 s, a
 /// second before the server stops. Seed 4 is the slow one: since the wheels
 /// stand only on what lies below their mounts (a wheel no longer pushes off
-/// the wall it touches), a car struck 0.2 s before braking still rocks
-/// against the wall at 1.5 cm/s at its extremity 6 s later, and settles at
-/// 6.02 s (the car wedged beside it, 5.97 s); every car of seeds 1-3 and
-/// 5-10 settles within 3.1 s.
+/// the wall it touches), a car struck 0.2 s before braking rocks against
+/// the wall for 6 s: its damage last changes at tick 2281, 6.02 s after
+/// braking (the car wedged beside it at 2278; the test prints both). A
+/// probe of this drive over seeds 1-3 and 5-10 (not kept) found every car
+/// settled within 3.1 s.
 #[test]
 fn cars_the_bots_leave_in_piles_sleep_within_seven_seconds_of_braking() {
     for seed in [2, 4] {

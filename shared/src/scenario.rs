@@ -598,6 +598,10 @@ pub struct RolloverReport {
     pub rollover_finite: bool,
     /// Whether the car turned past 90° (it rolled).
     pub rolled: bool,
+    /// The car's static stability factor
+    /// ([`CarModel::static_stability_factor`]), which decides whether the
+    /// dolly rolls it.
+    pub static_stability_factor: f32,
 }
 
 /// The dolly rollover of FMVSS 208 and SAE J2114 (the test by which US
@@ -655,21 +659,13 @@ pub fn run_rollover_on(
         half_extents: Vec3::new(far, 0.5 * dolly.apron_m, far),
         yaw: 0.0,
     })?;
-    let points = model.control.rest.clone();
-    let car = world.spawn_car(
-        model,
-        Spawn {
-            position: Vec3::ZERO,
-            yaw: 0.0,
-            speed_m_s: 0.0,
-        },
-    )?;
+    let ssf = model.static_stability_factor();
     // The car travels towards its left (-Z) with its left side low.
     let rotation = glam::Quat::from_rotation_x(-dolly.tilt_deg.to_radians());
-    let lowest = points
-        .iter()
+    let lowest = (model.control.rest.iter())
         .map(|&p| (rotation * p).y)
         .fold(f32::INFINITY, f32::min);
+    let car = spawn_at_origin(&mut world, model, 0.0, cfg)?;
     let start = world.snapshot(car)?;
     world.place(
         car,
@@ -682,12 +678,6 @@ pub fn run_rollover_on(
         },
     )?;
     let run = impact_and_settle(world, car, step, Impact::For(4.0), cfg)?;
-    Ok(rollover_report(run))
-}
-
-/// The rollover figures of a run: the roof is the top quarter of the
-/// control points at rest.
-fn rollover_report(run: CrashReport) -> RolloverReport {
     let order = sorted_by(&run.rest_points, |p| p.y);
     let quarter = (order.len() / 4).max(1);
     let roof = &order[order.len() - quarter..];
@@ -696,12 +686,13 @@ fn rollover_report(run: CrashReport) -> RolloverReport {
         .map(|&i| -run.damage[i].to_metres().y)
         .sum::<f32>()
         / roof.len() as f32;
-    RolloverReport {
+    Ok(RolloverReport {
         rollover_roof_crush_m: roof_crush,
         rollover_finite: run.finite && run.max_deviation_ok,
         rolled: run.max_roll_pitch_deg > 90.0,
+        static_stability_factor: ssf,
         run,
-    }
+    })
 }
 
 #[cfg(test)]

@@ -263,17 +263,15 @@ fn same_crash_same_digest() {
 /// The dolly rollover (FMVSS 208 / SAE J2114: rolled 23°, thrown sideways
 /// at 48 km/h) rolls the default car, whose static stability factor (1.40)
 /// is a production car's: it turns past 90°, stays finite and within the
-/// deviation bound, never gains energy and dents what lands (every point's
-/// permanent displacement stays below 0.2 m, far from the 1.2 m clamp).
+/// deviation bound, never gains energy, and no point is displaced by 0.2 m
+/// or more (far from the 1.2 m clamp).
 #[test]
 fn the_dolly_rolls_the_default_car_over_and_it_stays_whole() {
     let mesh = default_car();
     let cfg = CrashConfig::default();
-    let ssf = crumple_shared::scenario::crash_model(&mesh, &cfg)
-        .unwrap()
-        .static_stability_factor();
-    assert!((1.0..1.5).contains(&ssf), "static stability factor {ssf}");
     let r = run_rollover(&mesh, &cfg).unwrap();
+    let ssf = r.static_stability_factor;
+    assert!((1.0..1.5).contains(&ssf), "static stability factor {ssf}");
     assert!(
         r.rolled && r.rollover_finite && r.run.clamped_points == 0,
         "tilt {:.0}°, finite {}, clamped {}",
