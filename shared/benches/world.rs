@@ -1,5 +1,9 @@
 //! Per-tick cost of the world: one car crashing into a wall (N = 60, XPBD, 4
-//! substeps) against the same car asleep after it settled.
+//! substeps) against the same car asleep after it settled; and the floor
+//! under the crashing figure: one substep's element pass alone (every
+//! element's two XPBD constraints, nothing else) on the same car mid-crash,
+//! which a crashing car repeats at every one of the substeps its stability
+//! bound takes.
 //!
 //! `cargo bench -p crumple-shared --bench world`
 
@@ -66,6 +70,29 @@ fn bench_world(c: &mut Criterion) {
         b.iter(|| black_box(asleep.step(&[])))
     });
     g.finish();
+
+    // Mid-crash: the front is dented and its elements strained.
+    let (mut w, car) = world_before_impact(&model);
+    for _ in 0..3 {
+        w.step(&[]);
+    }
+    let sim = w.params().sim;
+    let deform = w.deformable(car).unwrap().clone();
+    let substeps = (sim.dt / deform.stable_substep_s(&sim)).ceil() as u32;
+    let h = sim.dt / substeps as f32;
+    let mut g = c.benchmark_group("substep");
+    g.bench_function(
+        format!("element_pass_n60_{}_elements", deform.tets().len()),
+        |b| {
+            b.iter_batched_ref(
+                || deform.clone(),
+                |d| d.solve(black_box(h), &sim),
+                BatchSize::SmallInput,
+            )
+        },
+    );
+    g.finish();
+    println!("a crashing car at N = 60 takes {substeps} substeps per tick");
 }
 
 criterion_group!(benches, bench_world);
