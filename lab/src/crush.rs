@@ -12,6 +12,10 @@
 //!   200 and 300 km/h in the full run);
 //! - crush and peak deceleration at 56 km/h across N = 24, 60, 250, 1000
 //!   (4 substeps) and across substeps 4, 8, 16, 32 (N = 60);
+//! - the same N = 60 crash with the same control points numbered in
+//!   [`RELABEL_SEEDS`]'s orders (`CarModel::relabeled`): how much of the
+//!   spread comes from the numbering, which decides how each prism of the
+//!   shell is split into tetrahedra (reported, not a target of issue 7);
 //! - `meets_targets`: every target below holds.
 //!
 //! Targets: crush strictly rising over 10..100 km/h; largest permanent
@@ -21,8 +25,12 @@
 //! run across N and substeps, peak deceleration within ±10 %.
 
 use crumple_shared::mesh::RenderMesh;
-use crumple_shared::scenario::{run_crash, CrashConfig, CrashReport};
+use std::sync::Arc;
+
+use crumple_shared::rng::SplitMix64;
+use crumple_shared::scenario::{crash_model, run_crash, run_crash_of, CrashConfig, CrashReport};
 use crumple_shared::solver::{MaterialTable, SimParams};
+use crumple_shared::world::{CarId, CarInput, World};
 use serde_json::{json, Value};
 
 use crate::chart::{self, Axes, Plot, Series, Style};
@@ -52,6 +60,8 @@ pub const DECEL_SPREAD: f64 = 0.10;
 pub const LOD_NS: [u32; 4] = [24, 60, 250, 1000];
 /// Substeps of the consistency check (at N = 60).
 pub const SUBSTEPS: [u32; 4] = [4, 8, 16, 32];
+/// Seeds of the renumberings of the N = 60 control points.
+pub const RELABEL_SEEDS: [u64; 4] = [1, 2, 3, 4];
 
 /// One crash of the sweep.
 #[derive(Clone, Debug)]
@@ -76,6 +86,9 @@ pub struct Curve {
     pub runs: Vec<(f32, CrashReport)>,
     /// Runs at 56 km/h over N and substeps (including N = 60, 4 substeps).
     pub consistency: Vec<Run>,
+    /// Runs at 56 km/h, N = 60, 4 substeps, the points renumbered by each
+    /// of [`RELABEL_SEEDS`].
+    pub relabeled: Vec<CrashReport>,
     /// The fit `V = b0 + b1 C` over 10..100 km/h (km/h, km/h per m).
     pub fit: Option<LineFit>,
 }
@@ -148,6 +161,33 @@ impl Curve {
             .filter(|r| pick(r))
             .map(|r| ((f64::from(fig(&r.report)) - b) / b).abs())
             .fold(0.0, f64::max)
+    }
+
+    /// Largest relative deviation of a figure of the renumbered runs from
+    /// the N = 60, 4-substep run.
+    fn label_spread(&self, fig: impl Fn(&CrashReport) -> f32) -> f64 {
+        let Some(base) = self
+            .consistency
+            .iter()
+            .find(|r| r.n == 60 && r.substeps == 4)
+        else {
+            return f64::NAN;
+        };
+        let b = f64::from(fig(&base.report));
+        self.relabeled
+            .iter()
+            .map(|r| ((f64::from(fig(r)) - b) / b).abs())
+            .fold(0.0, f64::max)
+    }
+
+    /// Crush spread over the renumberings (N = 60).
+    pub fn label_crush_spread(&self) -> f64 {
+        self.label_spread(|r| r.residual_crush_m)
+    }
+
+    /// Peak-deceleration spread over the renumberings (N = 60).
+    pub fn label_decel_spread(&self) -> f64 {
+        self.label_spread(|r| r.peak_decel_g)
     }
 
     /// Crush spread across N (4 substeps).
@@ -226,6 +266,10 @@ impl Curve {
             "lod_crush_spread": round(self.lod_crush_spread(), 4),
             "substep_crush_spread": round(self.substep_crush_spread(), 4),
             "decel_spread": round(self.decel_spread(), 4),
+            "label_crush_spread": round(self.label_crush_spread(), 4),
+            "label_decel_spread": round(self.label_decel_spread(), 4),
+            "crush_56_relabeled": self.relabeled.iter()
+                .map(|r| round(f64::from(r.residual_crush_m), 4)).collect::<Vec<_>>(),
             "crush_56_by_n": LOD_NS.iter().map(|&n| {
                 self.consistency.iter().find(|r| r.n == n && r.substeps == 4)
                     .map(|r| round(f64::from(r.report.residual_crush_m), 4))
@@ -325,6 +369,19 @@ pub fn curve_with(
     for &s in substeps {
         add(60, s, &mut consistency)?;
     }
+    let cfg = config(56.0, mass_kg, 60, 4, table);
+    let model = crash_model(mesh, &cfg)?;
+    let mut relabeled = Vec::with_capacity(RELABEL_SEEDS.len());
+    for seed in RELABEL_SEEDS {
+        let order = SplitMix64::new(seed).permutation(model.control.len() as u32);
+        let step = &mut |w: &mut World, inputs: &[(CarId, CarInput)]| w.step(inputs);
+        relabeled.push(run_crash_of(
+            Arc::new(model.relabeled(&order)?),
+            &cfg,
+            step,
+        )?);
+        tick();
+    }
     let pts: Vec<(f64, f64)> = runs
         .iter()
         .filter(|(v, r)| (10.0..=100.0).contains(v) && r.residual_crush_m > CRUSH_EPS_M)
@@ -334,6 +391,7 @@ pub fn curve_with(
         fit: fit::line(&pts),
         runs,
         consistency,
+        relabeled,
     })
 }
 
@@ -359,7 +417,7 @@ pub fn run(opts: &RunOptions) -> Result<Value, LabError> {
     } else {
         (&LOD_NS, &SUBSTEPS)
     };
-    let per_car = speeds.len() + ns.len() + subs.len() - 1;
+    let per_car = speeds.len() + ns.len() + subs.len() - 1 + RELABEL_SEEDS.len();
     let pb = progress::bar((cars.len() * per_car) as u64, "crush");
     let mut curves: Vec<(&FleetCar, Curve)> = Vec::new();
     for c in &cars {

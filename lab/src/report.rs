@@ -453,10 +453,15 @@ pub fn write(out: &Path) -> Result<Value, LabError> {
                 }
                 let _ = writeln!(
                     md,
-                    "\nCrush at 56 km/h (m) by N {:?} (4 substeps) and by substeps {:?} (N = 60):\n\n\
-                     | car | by N | by substeps (requested) | substeps taken per tick |\n|---|---|---|---|",
+                    "\nCrush at 56 km/h (m) by N {:?} (4 substeps), by substeps {:?} (N = 60), and \
+                     at N = 60 with the same control points numbered in other orders (seeds {:?}; \
+                     the numbering decides how each prism of the shell is split into tetrahedra; \
+                     spreads against the N = 60 run, not a target):\n\n\
+                     | car | by N | by substeps (requested) | substeps taken per tick | renumbered | \
+                     crush spread | decel spread |\n|---|---|---|---|---|---|---|",
                     crush::LOD_NS,
-                    crush::SUBSTEPS
+                    crush::SUBSTEPS,
+                    crush::RELABEL_SEEDS
                 );
                 for c in s["per_car"].as_array().cloned().unwrap_or_default() {
                     row(
@@ -466,6 +471,9 @@ pub fn write(out: &Path) -> Result<Value, LabError> {
                             show(&c["crush_56_by_n"]),
                             show(&c["crush_56_by_substeps"]),
                             show(&c["substeps_taken_at_56"]),
+                            show(&c["crush_56_relabeled"]),
+                            show(&c["label_crush_spread"]),
+                            show(&c["label_decel_spread"]),
                         ],
                     );
                 }

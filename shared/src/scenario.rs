@@ -217,7 +217,17 @@ pub fn run_crash_with(
     cfg: &CrashConfig,
     step: &mut Stepper<'_>,
 ) -> Result<CrashReport, WorldError> {
-    let (world, car) = crash_world(crash_model(mesh, cfg)?, cfg)?;
+    run_crash_of(crash_model(mesh, cfg)?, cfg, step)
+}
+
+/// [`run_crash_with`] on a model already built (`cfg.control_points` and
+/// `cfg.materials` are then the model's business).
+pub fn run_crash_of(
+    model: Arc<CarModel>,
+    cfg: &CrashConfig,
+    step: &mut Stepper<'_>,
+) -> Result<CrashReport, WorldError> {
+    let (world, car) = crash_world(model, cfg)?;
     let mut scene = Scene::new(world, &[car])?;
     scene.impact(step, Impact::UntilStopped)?;
     scene.back_off(step)?;

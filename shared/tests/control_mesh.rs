@@ -125,3 +125,71 @@ fn rejects_bad_requests() {
         Err(ControlError::Hull(_))
     ));
 }
+
+/// A renumbering keeps the car: the same points (each where its number
+/// now says), the same core, mass and shell volume, a closed shell of
+/// positive tetrahedra; only the split of the prisms follows the numbers.
+#[test]
+fn a_renumbered_mesh_is_the_same_shell_over_the_same_points() {
+    let cm = ControlMesh::build(&blob(), &params(60)).unwrap();
+    let order = crumple_shared::rng::SplitMix64::new(7).permutation(60);
+    assert_ne!(order, (0..60).collect::<Vec<u32>>());
+    let re = cm.relabeled(&order).unwrap();
+    for (k, &i) in order.iter().enumerate() {
+        assert_eq!(re.rest[k], cm.rest[i as usize]);
+        assert_eq!(re.inner[k], cm.inner[i as usize]);
+    }
+    assert_eq!(re.core, cm.core);
+    assert_eq!(re.triangles.len(), cm.triangles.len());
+    assert_eq!(re.tets.len(), cm.tets.len());
+    let total = |m: &ControlMesh| m.mass.iter().sum::<f32>();
+    assert!((total(&re) - total(&cm)).abs() < 0.01);
+    // The same surface: every triangle, as a set of positions, is one of
+    // the original's.
+    let key = |m: &ControlMesh, t: &[u32; 3]| {
+        let mut k = t.map(|i| m.rest[i as usize].to_array().map(f32::to_bits));
+        k.sort();
+        k
+    };
+    let mut a: Vec<_> = cm.triangles.iter().map(|t| key(&cm, t)).collect();
+    let mut b: Vec<_> = re.triangles.iter().map(|t| key(&re, t)).collect();
+    a.sort();
+    b.sort();
+    assert_eq!(a, b);
+    let volume = |m: &ControlMesh| -> f32 {
+        let nodes = m.nodes();
+        m.tets
+            .iter()
+            .map(|t| {
+                let [a, b, c, d] = t.map(|i| nodes[i as usize]);
+                (b - a).dot((c - a).cross(d - a)) / 6.0
+            })
+            .inspect(|v| assert!(*v > 0.0))
+            .sum()
+    };
+    assert!((volume(&re) - volume(&cm)).abs() < 1e-3 * volume(&cm));
+    // Renumbering back gives the original shell.
+    let mut back = vec![0u32; 60];
+    for (k, &i) in order.iter().enumerate() {
+        back[i as usize] = k as u32;
+    }
+    let again = re.relabeled(&back).unwrap();
+    assert_eq!(again.rest, cm.rest);
+    assert_eq!(again.tets, cm.tets);
+    assert_eq!(again.triangles, cm.triangles);
+}
+
+#[test]
+fn a_renumbering_must_list_every_point_once() {
+    let cm = ControlMesh::build(&blob(), &params(12)).unwrap();
+    let mut twice: Vec<u32> = (0..12).collect();
+    twice[3] = 4;
+    let out_of_range: Vec<u32> = (1..=12).collect();
+    for bad in [twice, out_of_range, (0..11).collect(), Vec::new()] {
+        assert_eq!(
+            cm.relabeled(&bad),
+            Err(ControlError::Order { points: 12 }),
+            "{bad:?}"
+        );
+    }
+}

@@ -20,8 +20,12 @@ mod cars_support;
 
 use cars_support::TestCar;
 use crumple_shared::mesh::default_car;
+use std::sync::Arc;
+
+use crumple_shared::rng::SplitMix64;
 use crumple_shared::scenario::{
-    run_car_car, run_crash, run_rollover, run_wall_slide, CrashConfig, CrashReport,
+    crash_model, run_car_car, run_crash, run_crash_of, run_rollover, run_wall_slide, CrashConfig,
+    CrashReport,
 };
 
 /// One row of the checked-in target table: residual crush bands (m) at the
@@ -329,6 +333,46 @@ fn paper_scenes_on_the_default_car() {
             "rollover_roof_crush_m {:.4}, rollover_finite {}, rolled {}, max tilt {:.0}°",
             r.rollover_roof_crush_m, r.rollover_finite, r.rolled, r.run.max_roll_pitch_deg
         ));
+    }
+    assert!(missed.is_empty(), "{}", missed.join("\n"));
+}
+
+/// The same control points numbered in another order are the same car, so
+/// its crush at 56 km/h (N = 60) may move by at most 2 % (the elements'
+/// projection order alone, which a renumbering also changes, moved it by
+/// under 1 % in a probe that shuffled the prisms and kept the numbers).
+#[test]
+#[ignore = "issue 7 open: the numbering decides how each prism is split into three tetrahedra, and that moves the crush: renumbered, the default car gives 0.433-0.513 m against 0.412 m (+5 to +24 %), the Cordo WRC +5 to +15 %, the Evo WRC -8 to +16 %, the Fox WRC -6 to +8 %"]
+fn the_crush_does_not_depend_on_how_the_control_points_are_numbered() {
+    let mut missed = Vec::new();
+    for car in [
+        cars_support::default(),
+        cars_support::trigger("cordo_wrc"),
+        cars_support::trigger("evo_wrc"),
+        cars_support::trigger("fox_wrc"),
+    ] {
+        let cfg = CrashConfig {
+            speed_kmh: 56.0,
+            mass_kg: car.mass_kg,
+            ..CrashConfig::default()
+        };
+        let model = crash_model(&car.mesh, &cfg).unwrap();
+        let base = run_crash_of(model.clone(), &cfg, &mut |w, i| w.step(i)).unwrap();
+        for seed in 1..=4 {
+            let order = SplitMix64::new(seed).permutation(model.control.len() as u32);
+            let re = Arc::new(model.relabeled(&order).unwrap());
+            let r = run_crash_of(re, &cfg, &mut |w, i| w.step(i)).unwrap();
+            let dev = (r.residual_crush_m - base.residual_crush_m) / base.residual_crush_m;
+            if dev.abs() > 0.02 {
+                missed.push(format!(
+                    "{} seed {seed}: {:.3} m against {:.3} m ({:+.1} %)",
+                    car.name,
+                    r.residual_crush_m,
+                    base.residual_crush_m,
+                    dev * 100.0
+                ));
+            }
+        }
     }
     assert!(missed.is_empty(), "{}", missed.join("\n"));
 }

@@ -74,13 +74,41 @@ impl ControlMesh {
         let core = centroid::hull_centroid(&hull_pts, &hull_tris)
             .ok_or_else(|| ControlError::Hull("zero volume".into()))?;
         let rest = reduce::select_points(&hull_pts, &hull_tris, core, params.points as usize);
+        Self::shell(rest, core, params.total_mass_kg)
+    }
+
+    /// The same control points numbered in another order: point `k` of the
+    /// result is point `order[k]` of this mesh, with the same core and total
+    /// mass. The shell is rebuilt from the renumbered points, and its prisms
+    /// are split into tetrahedra by the numbering (see `tetra`), so a run on
+    /// both shows how much the model depends on that arbitrary choice.
+    pub fn relabeled(&self, order: &[u32]) -> Result<Self, ControlError> {
+        let n = self.rest.len();
+        let mut seen = vec![false; n];
+        let is_permutation = order.len() == n
+            && order.iter().all(|&i| {
+                let fresh = seen.get(i as usize).is_some_and(|s| !s);
+                if fresh {
+                    seen[i as usize] = true;
+                }
+                fresh
+            });
+        if !is_permutation {
+            return Err(ControlError::Order { points: n });
+        }
+        let rest = order.iter().map(|&i| self.rest[i as usize]).collect();
+        Self::shell(rest, self.core, self.mass.iter().sum())
+    }
+
+    /// The mesh over chosen control points: triangles, the inner layer, the
+    /// tetrahedra and the masses.
+    fn shell(rest: Vec<Vec3>, core: Vec3, total_mass_kg: f32) -> Result<Self, ControlError> {
         let triangles = topology::triangulate(&rest, core)?;
         let edges = topology::edges(&triangles, &rest);
         let inner = tetra::inner_layer(&rest, core);
         let nodes: Vec<Vec3> = rest.iter().chain(&inner).copied().collect();
         let (tets, tet_prism) = tetra::tetrahedra(&triangles, rest.len() as u32, &nodes);
-        let (mass, tet_mass) =
-            tetra::masses(&tets, &tet_prism, &triangles, &nodes, params.total_mass_kg);
+        let (mass, tet_mass) = tetra::masses(&tets, &tet_prism, &triangles, &nodes, total_mass_kg);
         let area = triangles
             .iter()
             .map(|t| {

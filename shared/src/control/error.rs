@@ -16,6 +16,12 @@ pub enum ControlError {
     /// The input points have no 3-D convex hull (too few, flat or non-finite).
     #[error("the mesh has no 3-D convex hull: {0}")]
     Hull(String),
+    /// A renumbering is not a permutation of the control points.
+    #[error("a renumbering must list each of the {points} control points once")]
+    Order {
+        /// Control points of the mesh.
+        points: usize,
+    },
     /// The total mass is not a positive finite number.
     #[error("total mass {0} kg is not positive and finite")]
     Mass(f32),

@@ -125,6 +125,20 @@ impl CarModel {
         })
     }
 
+    /// The same car with its control points numbered in another order
+    /// ([`ControlMesh::relabeled`]; each point keeps its material): what
+    /// the damage would be had the level-of-detail selection listed the
+    /// same points differently.
+    pub fn relabeled(&self, order: &[u32]) -> Result<Self, WorldError> {
+        let control = self.control.relabeled(order)?;
+        Ok(Self {
+            contact_samples: ContactSample::of(&control),
+            materials: order.iter().map(|&i| self.materials[i as usize]).collect(),
+            control,
+            ..self.clone()
+        })
+    }
+
     /// Half extents of the render mesh's bounding box.
     pub fn half_extents(&self) -> Vec3 {
         (self.bounds.1 - self.bounds.0) * 0.5
