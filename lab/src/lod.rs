@@ -67,19 +67,12 @@ impl LodOption {
 /// whose runs ended in the same state (they took the same substeps, so
 /// they did the same work).
 pub fn share_costs(options: &mut [LodOption]) {
-    let costs: Vec<f64> = options
-        .iter()
-        .map(|o| {
-            options
-                .iter()
-                .filter(|p| p.n == o.n && p.digest == o.digest)
-                .map(|p| p.measured_us)
-                .fold(f64::INFINITY, f64::min)
-        })
-        .collect();
-    for (o, c) in options.iter_mut().zip(costs) {
-        o.cost_us = c;
-    }
+    tradeoff::share_lowest(
+        options,
+        |o| (o.n, o.digest),
+        |o| o.measured_us,
+        |o, us| o.cost_us = us,
+    );
 }
 
 /// The cheapest option within `budget_mm` (ties: fewer points, then fewer

@@ -24,9 +24,15 @@
 //! Cost per car per tick, µs: the scene's wall time in `run_crash` divided
 //! by its ticks (mean of the two scenes), plus one full positions-only skin
 //! rebuild scaled by the fraction of ticks whose damage changed.
+//! Configurations of one N and solver whose runs end in the same damage
+//! (a substep floor below what the stability bound takes anyway) did the
+//! same work and share the lowest simulation time measured among them
+//! (`measured_sim_us` keeps each one's own), so timing noise cannot pick
+//! between them on the Pareto front.
 
 use std::collections::BTreeMap;
 
+use crumple_shared::digest::Digester;
 use crumple_shared::mesh::RenderMesh;
 use crumple_shared::quant::QDisp;
 use crumple_shared::scenario::{Barrier, CrashConfig, CrashReport};
@@ -84,8 +90,14 @@ pub struct Point {
     pub sim: SimCfg,
     /// Skinning setting.
     pub skin: SkinCfg,
-    /// Simulation µs per car per tick (mean of the scenes).
+    /// Simulation µs per car per tick (mean of the scenes): the lowest
+    /// measured among the configurations of this N and solver whose runs
+    /// ended in the same damage ([`share_lowest`]), which did the same work.
     pub sim_us: f64,
+    /// This configuration's own measurement, µs.
+    pub measured_sim_us: f64,
+    /// Digest of the scenes' damage digests.
+    pub digest: u64,
     /// Skin rebuild µs per tick (full rebuild × changed fraction).
     pub skin_us: f64,
     /// Skinned RMS vertex error over both scenes, mm.
@@ -121,12 +133,39 @@ impl Point {
             "k": self.skin.k,
             "cost_us": round(self.cost_us(), 2),
             "sim_us": round(self.sim_us, 2),
+            "measured_sim_us": round(self.measured_sim_us, 2),
             "skin_us": round(self.skin_us, 2),
             "rms_mm": round(self.rms_mm, 3),
             "max_mm": round(self.max_mm, 3),
             "sim_error_mm": round(self.sim_err_mm, 3),
             "skin_floor_mm": round(self.floor_mm, 3),
         })
+    }
+}
+
+/// Gives every item the lowest `measured` figure among the items with its
+/// `key`: runs that ended in the same state did the same work, and only the
+/// machine's noise tells their timings apart (on this host the same run
+/// measured 442-2339 µs).
+pub fn share_lowest<T, K: PartialEq>(
+    items: &mut [T],
+    key: impl Fn(&T) -> K,
+    measured: impl Fn(&T) -> f64,
+    mut set: impl FnMut(&mut T, f64),
+) {
+    let lowest: Vec<f64> = items
+        .iter()
+        .map(|a| {
+            let k = key(a);
+            items
+                .iter()
+                .filter(|b| key(b) == k)
+                .map(&measured)
+                .fold(f64::INFINITY, f64::min)
+        })
+        .collect();
+    for (item, us) in items.iter_mut().zip(lowest) {
+        set(item, us);
     }
 }
 
@@ -566,6 +605,11 @@ pub fn run(opts: &RunOptions) -> Result<Value, LabError> {
             reports.push(report);
         }
         let sim_err_mm = eval.sim_error_mm(&reports);
+        let mut d = Digester::new();
+        for r in &reports {
+            d.u64(r.state_digest.0);
+        }
+        let digest = d.finish().0;
         for &alpha in &sw.alphas {
             for &k in &sw.ks {
                 let skin_cfg = SkinCfg { alpha, k };
@@ -576,6 +620,8 @@ pub fn run(opts: &RunOptions) -> Result<Value, LabError> {
                     sim: *sim,
                     skin: skin_cfg,
                     sim_us,
+                    measured_sim_us: sim_us,
+                    digest,
                     skin_us: full_us * changed,
                     rms_mm,
                     max_mm,
@@ -589,6 +635,12 @@ pub fn run(opts: &RunOptions) -> Result<Value, LabError> {
     }
     pb.finish_and_clear();
     runs.write(&opts.out, "tradeoff_runs.csv")?;
+    share_lowest(
+        &mut points,
+        |p| (p.sim.n, solver_name(p.sim.solver), p.digest),
+        |p| p.measured_sim_us,
+        |p, us| p.sim_us = us,
+    );
 
     let front = pareto(&points);
     let mut table = Csv::new(&[
@@ -598,6 +650,7 @@ pub fn run(opts: &RunOptions) -> Result<Value, LabError> {
         "alpha",
         "k",
         "sim_us",
+        "measured_sim_us",
         "skin_us",
         "cost_us",
         "rms_mm",
@@ -617,6 +670,7 @@ pub fn run(opts: &RunOptions) -> Result<Value, LabError> {
             p.skin.alpha.to_string(),
             p.skin.k.to_string(),
             f(p.sim_us),
+            f(p.measured_sim_us),
             f(p.skin_us),
             f(p.cost_us()),
             f(p.rms_mm),
@@ -914,6 +968,20 @@ mod tests {
             pareto,
             default,
         }
+    }
+
+    #[test]
+    fn only_runs_with_the_same_key_share_their_lowest_time() {
+        // (N, solver, digest, measured, shared)
+        let mut runs = vec![
+            (60, "xpbd", 7, 440.0, 0.0),
+            (60, "xpbd", 7, 2339.0, 0.0),
+            (60, "pbd", 7, 300.0, 0.0),
+            (60, "xpbd", 8, 900.0, 0.0),
+        ];
+        share_lowest(&mut runs, |r| (r.0, r.1, r.2), |r| r.3, |r, us| r.4 = us);
+        let shared: Vec<f64> = runs.iter().map(|r| r.4).collect();
+        assert_eq!(shared, [440.0, 440.0, 300.0, 900.0]);
     }
 
     #[test]
