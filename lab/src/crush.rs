@@ -145,6 +145,17 @@ impl Curve {
     /// Largest relative deviation of a figure from the N = 60, 4-substep
     /// run, over the runs that `pick` selects.
     fn spread(&self, pick: impl Fn(&Run) -> bool, fig: impl Fn(&CrashReport) -> f32) -> f64 {
+        let runs = self.consistency.iter().filter(|r| pick(r));
+        self.deviation_from_base(runs.map(|r| &r.report), fig)
+    }
+
+    /// Largest relative deviation of `fig` over `reports` from the N = 60,
+    /// 4-substep run's.
+    fn deviation_from_base<'a>(
+        &self,
+        reports: impl Iterator<Item = &'a CrashReport>,
+        fig: impl Fn(&CrashReport) -> f32,
+    ) -> f64 {
         let Some(base) = self
             .consistency
             .iter()
@@ -156,38 +167,19 @@ impl Curve {
         if b.abs() < 1e-9 {
             return f64::INFINITY;
         }
-        self.consistency
-            .iter()
-            .filter(|r| pick(r))
-            .map(|r| ((f64::from(fig(&r.report)) - b) / b).abs())
-            .fold(0.0, f64::max)
-    }
-
-    /// Largest relative deviation of a figure of the renumbered runs from
-    /// the N = 60, 4-substep run.
-    fn label_spread(&self, fig: impl Fn(&CrashReport) -> f32) -> f64 {
-        let Some(base) = self
-            .consistency
-            .iter()
-            .find(|r| r.n == 60 && r.substeps == 4)
-        else {
-            return f64::NAN;
-        };
-        let b = f64::from(fig(&base.report));
-        self.relabeled
-            .iter()
+        reports
             .map(|r| ((f64::from(fig(r)) - b) / b).abs())
             .fold(0.0, f64::max)
     }
 
     /// Crush spread over the renumberings (N = 60).
     pub fn label_crush_spread(&self) -> f64 {
-        self.label_spread(|r| r.residual_crush_m)
+        self.deviation_from_base(self.relabeled.iter(), |r| r.residual_crush_m)
     }
 
     /// Peak-deceleration spread over the renumberings (N = 60).
     pub fn label_decel_spread(&self) -> f64 {
-        self.label_spread(|r| r.peak_decel_g)
+        self.deviation_from_base(self.relabeled.iter(), |r| r.peak_decel_g)
     }
 
     /// Crush spread across N (4 substeps).
