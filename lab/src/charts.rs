@@ -63,7 +63,13 @@ pub fn redraw(from: &Path, out: &Path) -> Result<Value, LabError> {
                 let Some(p) = csv("crush.csv") else { continue };
                 output::ensure_dir(&dst)?;
                 crush::draw_chart(&dst, &crush::chart_curves(&Table::read(&p)?, &s)?)?;
-                vec!["crush.svg".into()]
+                let mut files = vec!["crush.svg".into()];
+                if let Some(lod) = csv("crush_lod.csv") {
+                    let rows = crush::lod_rows(&Table::read(&lod)?)?;
+                    crush::draw_lod_chart(&dst, &rows, &crush::relabeled_of(&s))?;
+                    files.push("crush_lod.svg".into());
+                }
+                files
             }
             "scaling" => {
                 let (Some(w), Some(k)) = (csv("scaling_world.csv"), csv("scaling_skin.csv")) else {

@@ -16,6 +16,10 @@
 //!   [`RELABEL_SEEDS`]'s orders (`CarModel::relabeled`): how much of the
 //!   spread comes from the numbering, which decides how each prism of the
 //!   shell is split into tetrahedra (reported, not a target of issue 7);
+//! - in the full run, crush and peak deceleration at 56 km/h over
+//!   [`SWEEP_NS`] (4 substeps), charted against N with the renumbered runs
+//!   (`crush_lod.svg`): how the crush moves between the target's four N
+//!   (reported, not a target);
 //! - `meets_targets`: every target below holds.
 //!
 //! Targets: crush strictly rising over 10..100 km/h; largest permanent
@@ -60,6 +64,10 @@ pub const DECEL_SPREAD: f64 = 0.10;
 pub const LOD_NS: [u32; 4] = [24, 60, 250, 1000];
 /// Substeps of the consistency check (at N = 60).
 pub const SUBSTEPS: [u32; 4] = [4, 8, 16, 32];
+/// Levels of detail of the full run's sweep of the crush at 56 km/h.
+pub const SWEEP_NS: [u32; 17] = [
+    20, 24, 30, 36, 40, 48, 54, 60, 66, 72, 80, 90, 100, 120, 150, 200, 250,
+];
 /// Seeds of the renumberings of the N = 60 control points.
 pub const RELABEL_SEEDS: [u64; 4] = [1, 2, 3, 4];
 
@@ -387,6 +395,47 @@ pub fn curve_with(
     })
 }
 
+/// Crush and peak deceleration at 56 km/h (4 substeps) at every N of `ns`,
+/// reusing the curve's runs at those N.
+pub fn lod_sweep(
+    mesh: &RenderMesh,
+    mass_kg: f32,
+    curve: &Curve,
+    ns: &[u32],
+    tick: &mut dyn FnMut(),
+) -> Result<Vec<(u32, CrashReport)>, LabError> {
+    let table = MaterialTable::default();
+    let mut out = Vec::with_capacity(ns.len());
+    for &n in ns {
+        let done = curve
+            .consistency
+            .iter()
+            .find(|r| r.n == n && r.substeps == 4);
+        let report = match done {
+            Some(r) => r.report.clone(),
+            None => run_crash(mesh, &config(56.0, mass_kg, n, 4, &table))?,
+        };
+        out.push((n, report));
+        tick();
+    }
+    Ok(out)
+}
+
+/// Largest minus smallest of the crushes `c`, over their mean.
+pub fn sweep_range(c: &[f64]) -> f64 {
+    let (lo, hi) = c
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &x| {
+            (l.min(x), h.max(x))
+        });
+    let mean = c.iter().sum::<f64>() / c.len().max(1) as f64;
+    if c.is_empty() || mean.abs() < 1e-9 {
+        f64::NAN
+    } else {
+        (hi - lo) / mean
+    }
+}
+
 /// Speeds of the sweep.
 pub fn speeds(quick: bool) -> Vec<f32> {
     if quick {
@@ -409,11 +458,20 @@ pub fn run(opts: &RunOptions) -> Result<Value, LabError> {
     } else {
         (&LOD_NS, &SUBSTEPS)
     };
-    let per_car = speeds.len() + ns.len() + subs.len() - 1 + RELABEL_SEEDS.len();
+    let sweep_ns: &[u32] = if opts.quick { &[] } else { &SWEEP_NS };
+    let per_car = speeds.len() + ns.len() + subs.len() - 1 + RELABEL_SEEDS.len() + sweep_ns.len();
     let pb = progress::bar((cars.len() * per_car) as u64, "crush");
     let mut curves: Vec<(&FleetCar, Curve)> = Vec::new();
+    let mut sweeps = Vec::new();
     for c in &cars {
         let curve = curve(&c.car.mesh, c.mass_kg, &speeds, ns, subs, &mut || pb.inc(1))?;
+        sweeps.push(lod_sweep(
+            &c.car.mesh,
+            c.mass_kg,
+            &curve,
+            sweep_ns,
+            &mut || pb.inc(1),
+        )?);
         curves.push((c, curve));
     }
     pb.finish_and_clear();
@@ -478,6 +536,22 @@ pub fn run(opts: &RunOptions) -> Result<Value, LabError> {
     }
     table.write(&opts.out, "crush.csv")?;
     consistency.write(&opts.out, "crush_consistency.csv")?;
+    let mut lod = Csv::new(&["car", "control_points", "residual_crush_m", "peak_decel_g"]);
+    for ((c, _), sweep) in curves.iter().zip(&sweeps) {
+        for (n, r) in sweep {
+            lod.row(&[
+                c.car.name.clone(),
+                n.to_string(),
+                f(f64::from(r.residual_crush_m)),
+                f(f64::from(r.peak_decel_g)),
+            ]);
+        }
+    }
+    let lod_csv = if sweep_ns.is_empty() {
+        None
+    } else {
+        Some(lod.write(&opts.out, "crush_lod.csv")?)
+    };
 
     let chart_curves: Vec<ChartCurve> = curves
         .iter()
@@ -495,7 +569,28 @@ pub fn run(opts: &RunOptions) -> Result<Value, LabError> {
 
     let summaries: Vec<Value> = curves
         .iter()
-        .map(|(c, curve)| curve.summary(&c.car.name, c.mass_kg))
+        .zip(&sweeps)
+        .map(|((c, curve), sweep)| {
+            let mut v = curve.summary(&c.car.name, c.mass_kg);
+            if let (Value::Object(o), false) = (&mut v, sweep.is_empty()) {
+                let crush: Vec<f64> = sweep
+                    .iter()
+                    .map(|(_, r)| f64::from(r.residual_crush_m))
+                    .collect();
+                o.insert(
+                    "sweep_crush_range".into(),
+                    json!(round(sweep_range(&crush), 4)),
+                );
+                o.insert(
+                    "crush_56_sweep".into(),
+                    json!(sweep
+                        .iter()
+                        .map(|(n, r)| (n, round(f64::from(r.residual_crush_m), 4)))
+                        .collect::<Vec<_>>()),
+                );
+            }
+            v
+        })
         .collect();
     let all_meet = curves.iter().all(|(_, c)| c.meets_targets());
     let first = summaries.first().cloned().unwrap_or(Value::Null);
@@ -516,6 +611,14 @@ pub fn run(opts: &RunOptions) -> Result<Value, LabError> {
         for (k, v) in r {
             o.entry(k).or_insert(v);
         }
+    }
+    // Drawn from what was saved, as `crumple-lab charts` redraws it.
+    if let Some(csv) = lod_csv {
+        draw_lod_chart(
+            &opts.out,
+            &lod_rows(&output::Table::read(&csv)?)?,
+            &relabeled_of(&out),
+        )?;
     }
     Ok(out)
 }
@@ -625,4 +728,143 @@ pub fn plot(curves: &[ChartCurve]) -> Plot {
 /// Writes `dir/crush.svg` ([`plot`]).
 pub fn draw_chart(dir: &std::path::Path, curves: &[ChartCurve]) -> Result<(), LabError> {
     chart::xy(&dir.join("crush.svg"), &plot(curves))
+}
+
+/// One row of `crush_lod.csv`: a car's crush at 56 km/h at one N.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LodRow {
+    /// The car.
+    pub car: String,
+    /// Control points.
+    pub n: u32,
+    /// Residual crush, m.
+    pub crush_m: f64,
+}
+
+/// The rows of a `crush_lod.csv`.
+pub fn lod_rows(t: &output::Table) -> Result<Vec<LodRow>, LabError> {
+    (0..t.len())
+        .map(|i| {
+            Ok(LodRow {
+                car: t.text(i, "car")?.into(),
+                n: t.num(i, "control_points")? as u32,
+                crush_m: t.num(i, "residual_crush_m")?,
+            })
+        })
+        .collect()
+}
+
+/// The renumbered N = 60 crushes of a crush summary, per car.
+pub fn relabeled_of(summary: &Value) -> Vec<(String, Vec<f64>)> {
+    summary["per_car"]
+        .as_array()
+        .map(|cars| {
+            cars.iter()
+                .map(|c| {
+                    let crush = c["crush_56_relabeled"]
+                        .as_array()
+                        .cloned()
+                        .unwrap_or_default();
+                    (
+                        c["car"].as_str().unwrap_or_default().to_owned(),
+                        crush.iter().filter_map(Value::as_f64).collect(),
+                    )
+                })
+                .collect()
+        })
+        .unwrap_or_default()
+}
+
+/// Crush at 56 km/h against N per car (cars alike within [`ALIKE_M`] drawn
+/// once), the N = 60 runs of every car with its points renumbered as
+/// markers, and the target's ±5 % band around the default car's N = 60
+/// crush.
+pub fn lod_plot(rows: &[LodRow], relabeled: &[(String, Vec<f64>)]) -> Plot {
+    let mut series: Vec<Series> = Vec::new();
+    for r in rows {
+        match series.iter_mut().find(|s| s.label == r.car) {
+            Some(s) => s.points.push((f64::from(r.n), r.crush_m)),
+            None => series.push(Series {
+                label: r.car.clone(),
+                points: vec![(f64::from(r.n), r.crush_m)],
+                style: Style::Line,
+            }),
+        }
+    }
+    let mut series = chart::merge_alike(series, (0.0, ALIKE_M), |labels| {
+        format!("{} (within {} mm)", labels.join(" ≈ "), ALIKE_M * 1000.0)
+    });
+    let renumbered: Vec<(f64, f64)> = relabeled
+        .iter()
+        .flat_map(|(_, c)| c.iter().map(|&x| (60.0, x)))
+        .collect();
+    if !renumbered.is_empty() {
+        series.push(Series {
+            label: "N = 60, the same points renumbered (every car)".into(),
+            points: renumbered,
+            style: Style::Markers,
+        });
+    }
+    Plot::new(
+        Axes {
+            title: "Residual crush at 56 km/h against the level of detail, rigid wall".into(),
+            x_label: "control points N".into(),
+            y_label: "residual crush C, m".into(),
+            log_x: true,
+            log_y: false,
+        },
+        series,
+    )
+}
+
+/// Writes `dir/crush_lod.svg` ([`lod_plot`]).
+pub fn draw_lod_chart(
+    dir: &std::path::Path,
+    rows: &[LodRow],
+    relabeled: &[(String, Vec<f64>)],
+) -> Result<(), LabError> {
+    chart::xy(&dir.join("crush_lod.svg"), &lod_plot(rows, relabeled))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn row(car: &str, n: u32, crush_m: f64) -> LodRow {
+        LodRow {
+            car: car.into(),
+            n,
+            crush_m,
+        }
+    }
+
+    #[test]
+    fn the_lod_chart_joins_alike_cars_and_marks_the_renumbered_runs_at_60() {
+        let rows = [
+            row("a", 24, 0.40),
+            row("a", 60, 0.42),
+            row("b", 24, 0.401),
+            row("b", 60, 0.421),
+            row("c", 24, 0.50),
+            row("c", 60, 0.43),
+        ];
+        let relabeled = vec![
+            ("a".to_string(), vec![0.45, 0.47]),
+            ("c".into(), vec![0.41]),
+        ];
+        let plot = lod_plot(&rows, &relabeled);
+        let labels: Vec<&str> = plot.series.iter().map(|s| s.label.as_str()).collect();
+        assert_eq!(labels[0], "a ≈ b (within 2 mm)");
+        assert_eq!(labels[1], "c");
+        let marks = &plot.series[2];
+        assert_eq!(marks.style, Style::Markers);
+        assert_eq!(marks.points, [(60.0, 0.45), (60.0, 0.47), (60.0, 0.41)]);
+        assert!(plot.axes.log_x);
+    }
+
+    #[test]
+    fn the_sweep_range_is_max_minus_min_over_the_mean() {
+        assert!((sweep_range(&[0.4, 0.5, 0.45]) - 0.1 / 0.45).abs() < 1e-9);
+        assert!(sweep_range(&[]).is_nan());
+    }
 }

@@ -157,6 +157,14 @@ pub fn guide(chart: &str, s: &Value) -> String {
              crosses the dashed 56 km/h segment, the target of 0.35-0.75 m. The default car \
              is the first line."
             .into(),
+        "crush_lod" => "*Reading the chart.* One line per car (cars within 2 mm of each other at \
+             every N are one line): x the control points N of the level of detail (log), y the \
+             residual crush after the 56 km/h wall crash, m. The markers at N = 60 are every \
+             car's crush with the same 60 points numbered in other orders (the numbering \
+             decides how each prism of the shell is split into tetrahedra). Good: flat lines \
+             (issue 7 asks for ±5 % across N = 24, 60, 250, 1000) and markers on the lines; the \
+             last column of the table above gives each car's range over the sweep."
+            .into(),
         "bandwidth" => "*Reading the chart.* x: cars in the scene (log); y: bits per second \
              sent to one client, damage plus transforms, for all cars together (log). Solid \
              lines: crumple's protocol, driving without crashing, and crashing (backing off the \
@@ -458,7 +466,7 @@ pub fn write(out: &Path) -> Result<Value, LabError> {
                      the numbering decides how each prism of the shell is split into tetrahedra; \
                      spreads against the N = 60 run, not a target):\n\n\
                      | car | by N | by substeps (requested) | substeps taken per tick | renumbered | \
-                     crush spread | decel spread |\n|---|---|---|---|---|---|---|",
+                     crush spread | decel spread | range over N = 20..250 |\n|---|---|---|---|---|---|---|---|",
                     crush::LOD_NS,
                     crush::SUBSTEPS,
                     crush::RELABEL_SEEDS
@@ -474,10 +482,18 @@ pub fn write(out: &Path) -> Result<Value, LabError> {
                             show(&c["crush_56_relabeled"]),
                             show(&c["label_crush_spread"]),
                             show(&c["label_decel_spread"]),
+                            show(&c["sweep_crush_range"]),
                         ],
                     );
                 }
                 let _ = writeln!(md, "\n![crush]({dir}/crush.svg)\n\n{}", guide("crush", &s));
+                if s["per_car"][0]["crush_56_sweep"].is_array() {
+                    let _ = writeln!(
+                        md,
+                        "\n![crush against N]({dir}/crush_lod.svg)\n\n{}",
+                        guide("crush_lod", &s)
+                    );
+                }
             }
             Some("scenes") => {
                 let _ = writeln!(
