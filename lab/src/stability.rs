@@ -348,6 +348,13 @@ pub fn chart_cells(t: &Table) -> Result<Vec<ChartCell>, LabError> {
         .collect()
 }
 
+/// A heat map row's label. The sweep's scales are f32 (a run's 0.3 is
+/// 0.30000001192092896 as f64, the CSV's 0.3): both print as the f32 they
+/// are, so a redrawn chart equals the run's.
+fn case_label(stiffness_scale: f64, speed_kmh: f64) -> String {
+    format!("stiffness x{}, {speed_kmh} km/h", stiffness_scale as f32)
+}
+
 /// Writes `dir/stability_<method>.svg` per method of `cells`: rows are
 /// (stiffness, speed) cases, columns ticks, in the order first seen.
 pub fn draw_charts(dir: &std::path::Path, car: &str, cells: &[ChartCell]) -> Result<(), LabError> {
@@ -365,10 +372,7 @@ pub fn draw_charts(dir: &std::path::Path, car: &str, cells: &[ChartCell]) -> Res
             dts.push(c.dt_s);
         }
     }
-    let row_labels: Vec<String> = cases
-        .iter()
-        .map(|(s, v)| format!("stiffness x{s}, {v} km/h"))
-        .collect();
+    let row_labels: Vec<String> = cases.iter().map(|&(s, v)| case_label(s, v)).collect();
     let col_labels: Vec<String> = dts
         .iter()
         .map(|&d| format!("dt {}", dt_label(d as f32)))
@@ -398,4 +402,17 @@ pub fn draw_charts(dir: &std::path::Path, car: &str, cells: &[ChartCell]) -> Res
         )?;
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_row_label_reads_the_same_from_the_run_and_from_the_csv() {
+        let from_run = case_label(f64::from(0.3f32), 50.0);
+        let from_csv = case_label(0.3, 50.0);
+        assert_eq!(from_run, "stiffness x0.3, 50 km/h");
+        assert_eq!(from_run, from_csv);
+    }
 }
