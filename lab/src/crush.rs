@@ -34,7 +34,6 @@ use std::sync::Arc;
 use crumple_shared::rng::SplitMix64;
 use crumple_shared::scenario::{crash_model, run_crash, run_crash_of, CrashConfig, CrashReport};
 use crumple_shared::solver::{MaterialTable, SimParams};
-use crumple_shared::world::{CarId, CarInput, World};
 use serde_json::{json, Value};
 
 use crate::chart::{self, Axes, Plot, Series, Style};
@@ -95,7 +94,8 @@ pub struct Curve {
     /// Runs at 56 km/h over N and substeps (including N = 60, 4 substeps).
     pub consistency: Vec<Run>,
     /// Runs at 56 km/h, N = 60, 4 substeps, the points renumbered by each
-    /// of [`RELABEL_SEEDS`].
+    /// of [`RELABEL_SEEDS`] ([`relabeled_runs`]; left empty by
+    /// [`curve_with`], which `crush-search` calls per candidate table).
     pub relabeled: Vec<CrashReport>,
     /// The fit `V = b0 + b1 C` over 10..100 km/h (km/h, km/h per m).
     pub fit: Option<LineFit>,
@@ -369,19 +369,6 @@ pub fn curve_with(
     for &s in substeps {
         add(60, s, &mut consistency)?;
     }
-    let cfg = config(56.0, mass_kg, 60, 4, table);
-    let model = crash_model(mesh, &cfg)?;
-    let mut relabeled = Vec::with_capacity(RELABEL_SEEDS.len());
-    for seed in RELABEL_SEEDS {
-        let order = SplitMix64::new(seed).permutation(model.control.len() as u32);
-        let step = &mut |w: &mut World, inputs: &[(CarId, CarInput)]| w.step(inputs);
-        relabeled.push(run_crash_of(
-            Arc::new(model.relabeled(&order)?),
-            &cfg,
-            step,
-        )?);
-        tick();
-    }
     let pts: Vec<(f64, f64)> = runs
         .iter()
         .filter(|(v, r)| (10.0..=100.0).contains(v) && r.residual_crush_m > CRUSH_EPS_M)
@@ -391,8 +378,27 @@ pub fn curve_with(
         fit: fit::line(&pts),
         runs,
         consistency,
-        relabeled,
+        relabeled: Vec::new(),
     })
+}
+
+/// The crash at 56 km/h, N = 60, 4 substeps, with the points renumbered by
+/// each of [`RELABEL_SEEDS`] (for [`Curve::relabeled`]).
+pub fn relabeled_runs(
+    mesh: &RenderMesh,
+    mass_kg: f32,
+    table: &MaterialTable,
+    tick: &mut dyn FnMut(),
+) -> Result<Vec<CrashReport>, LabError> {
+    let cfg = config(56.0, mass_kg, 60, 4, table);
+    let model = crash_model(mesh, &cfg)?;
+    let mut out = Vec::with_capacity(RELABEL_SEEDS.len());
+    for seed in RELABEL_SEEDS {
+        let order = SplitMix64::new(seed).permutation(model.control.len() as u32);
+        out.push(run_crash_of(Arc::new(model.relabeled(&order)?), &cfg)?);
+        tick();
+    }
+    Ok(out)
 }
 
 /// Crush and peak deceleration at 56 km/h (4 substeps) at every N of `ns`,
@@ -400,11 +406,11 @@ pub fn curve_with(
 pub fn lod_sweep(
     mesh: &RenderMesh,
     mass_kg: f32,
+    table: &MaterialTable,
     curve: &Curve,
     ns: &[u32],
     tick: &mut dyn FnMut(),
 ) -> Result<Vec<(u32, CrashReport)>, LabError> {
-    let table = MaterialTable::default();
     let mut out = Vec::with_capacity(ns.len());
     for &n in ns {
         let done = curve
@@ -413,7 +419,7 @@ pub fn lod_sweep(
             .find(|r| r.n == n && r.substeps == 4);
         let report = match done {
             Some(r) => r.report.clone(),
-            None => run_crash(mesh, &config(56.0, mass_kg, n, 4, &table))?,
+            None => run_crash(mesh, &config(56.0, mass_kg, n, 4, table))?,
         };
         out.push((n, report));
         tick();
@@ -463,11 +469,15 @@ pub fn run(opts: &RunOptions) -> Result<Value, LabError> {
     let pb = progress::bar((cars.len() * per_car) as u64, "crush");
     let mut curves: Vec<(&FleetCar, Curve)> = Vec::new();
     let mut sweeps = Vec::new();
+    let table = MaterialTable::default();
     for c in &cars {
-        let curve = curve(&c.car.mesh, c.mass_kg, &speeds, ns, subs, &mut || pb.inc(1))?;
+        let (mesh, mass) = (&c.car.mesh, c.mass_kg);
+        let mut curve = curve_with(mesh, mass, &table, &speeds, ns, subs, &mut || pb.inc(1))?;
+        curve.relabeled = relabeled_runs(mesh, mass, &table, &mut || pb.inc(1))?;
         sweeps.push(lod_sweep(
-            &c.car.mesh,
-            c.mass_kg,
+            mesh,
+            mass,
+            &table,
             &curve,
             sweep_ns,
             &mut || pb.inc(1),

@@ -14,7 +14,6 @@
 //! substeps stand for them. A budget below a car's skinning floor at every
 //! N of the sweep has no answer (`null`).
 
-use crumple_shared::digest::Digester;
 use crumple_shared::solver::SolverKind;
 use serde_json::{json, Value};
 
@@ -156,10 +155,6 @@ pub fn run(opts: &RunOptions, budgets_mm: &[f64]) -> Result<Value, LabError> {
                     reports.push(rep);
                 }
                 let (rms_mm, _, _, skin_us) = eval.skinned_error(&reports, DEFAULT_SKIN)?;
-                let mut d = Digester::new();
-                for r in &reports {
-                    d.u64(r.state_digest.0);
-                }
                 let measured_us = us + skin_us * changed;
                 options.push(LodOption {
                     n,
@@ -169,7 +164,7 @@ pub fn run(opts: &RunOptions, budgets_mm: &[f64]) -> Result<Value, LabError> {
                     floor_mm: eval.floor_mm(&reports[0].rest_points, DEFAULT_SKIN)?,
                     cost_us: measured_us,
                     measured_us,
-                    digest: d.finish().0,
+                    digest: tradeoff::damage_digest(&reports),
                 });
                 pb.inc(1);
             }

@@ -143,6 +143,16 @@ impl Point {
     }
 }
 
+/// One digest of the runs' damage digests: runs with the same one ended in
+/// the same damage (and, run on the same N, did the same work).
+pub fn damage_digest(reports: &[CrashReport]) -> u64 {
+    let mut d = Digester::new();
+    for r in reports {
+        d.u64(r.state_digest.0);
+    }
+    d.finish().0
+}
+
 /// Gives every item the lowest `measured` figure among the items with its
 /// `key`: runs that ended in the same state did the same work, and only the
 /// machine's noise tells their timings apart (on this host the same run
@@ -605,11 +615,7 @@ pub fn run(opts: &RunOptions) -> Result<Value, LabError> {
             reports.push(report);
         }
         let sim_err_mm = eval.sim_error_mm(&reports);
-        let mut d = Digester::new();
-        for r in &reports {
-            d.u64(r.state_digest.0);
-        }
-        let digest = d.finish().0;
+        let digest = damage_digest(&reports);
         for &alpha in &sw.alphas {
             for &k in &sw.ks {
                 let skin_cfg = SkinCfg { alpha, k };

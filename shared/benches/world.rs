@@ -73,13 +73,15 @@ fn bench_world(c: &mut Criterion) {
 
     // Mid-crash: the front is dented and its elements strained.
     let (mut w, car) = world_before_impact(&model);
-    for _ in 0..3 {
-        w.step(&[]);
+    let mut stats = w.step(&[]);
+    for _ in 0..2 {
+        stats = w.step(&[]);
     }
+    // The substeps the world took for this car's last tick.
+    let substeps = stats.substeps / stats.deforming_cars.max(1);
     let sim = w.params().sim;
-    let deform = w.deformable(car).unwrap().clone();
-    let substeps = (sim.dt / deform.stable_substep_s(&sim)).ceil() as u32;
     let h = sim.dt / substeps as f32;
+    let deform = w.deformable(car).unwrap().clone();
     let mut g = c.benchmark_group("substep");
     g.bench_function(
         format!("element_pass_n60_{}_elements", deform.tets().len()),

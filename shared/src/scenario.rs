@@ -206,7 +206,13 @@ pub type Stepper<'a> = dyn FnMut(&mut World, &[(CarId, CarInput)]) -> TickStats 
 
 /// Runs a crash scene on a render mesh.
 pub fn run_crash(mesh: &RenderMesh, cfg: &CrashConfig) -> Result<CrashReport, WorldError> {
-    run_crash_with(mesh, cfg, &mut |world, inputs| world.step(inputs))
+    run_crash_of(crash_model(mesh, cfg)?, cfg)
+}
+
+/// [`run_crash`] on a model already built (`cfg.control_points` and
+/// `cfg.materials` are then the model's business).
+pub fn run_crash_of(model: Arc<CarModel>, cfg: &CrashConfig) -> Result<CrashReport, WorldError> {
+    crash_scene(model, cfg, &mut |world, inputs| world.step(inputs))
 }
 
 /// [`run_crash`] with every tick taken by `step` (which must call
@@ -217,12 +223,11 @@ pub fn run_crash_with(
     cfg: &CrashConfig,
     step: &mut Stepper<'_>,
 ) -> Result<CrashReport, WorldError> {
-    run_crash_of(crash_model(mesh, cfg)?, cfg, step)
+    crash_scene(crash_model(mesh, cfg)?, cfg, step)
 }
 
-/// [`run_crash_with`] on a model already built (`cfg.control_points` and
-/// `cfg.materials` are then the model's business).
-pub fn run_crash_of(
+/// The crash scene of a model, every tick taken by `step`.
+fn crash_scene(
     model: Arc<CarModel>,
     cfg: &CrashConfig,
     step: &mut Stepper<'_>,

@@ -357,11 +357,11 @@ fn the_crush_does_not_depend_on_how_the_control_points_are_numbered() {
             ..CrashConfig::default()
         };
         let model = crash_model(&car.mesh, &cfg).unwrap();
-        let base = run_crash_of(model.clone(), &cfg, &mut |w, i| w.step(i)).unwrap();
+        let base = run_crash_of(model.clone(), &cfg).unwrap();
         for seed in 1..=4 {
             let order = SplitMix64::new(seed).permutation(model.control.len() as u32);
             let re = Arc::new(model.relabeled(&order).unwrap());
-            let r = run_crash_of(re, &cfg, &mut |w, i| w.step(i)).unwrap();
+            let r = run_crash_of(re, &cfg).unwrap();
             let dev = (r.residual_crush_m - base.residual_crush_m) / base.residual_crush_m;
             if dev.abs() > 0.02 {
                 missed.push(format!(
