@@ -111,6 +111,14 @@ impl Curve {
         self.at(kmh).map(|r| r.residual_crush_m)
     }
 
+    /// The share of the dynamic (peak) crush at a speed of the sweep that
+    /// springs back: `(peak - residual) / peak`.
+    pub fn spring_back_share_at(&self, kmh: f32) -> Option<f64> {
+        let r = self.at(kmh)?;
+        let peak = f64::from(r.peak_crush_m);
+        (peak > 1e-6).then(|| (peak - f64::from(r.residual_crush_m)) / peak)
+    }
+
     /// Largest permanent point displacement at a speed, m.
     pub fn max_disp_at(&self, kmh: f32) -> Option<f32> {
         self.at(kmh).map(|r| r.max_displacement_m)
@@ -195,6 +203,12 @@ impl Curve {
         self.spread(|r| r.substeps == 4, |r| r.residual_crush_m)
     }
 
+    /// Dynamic (peak) crush spread across N (4 substeps); reported, not a
+    /// target.
+    pub fn lod_peak_crush_spread(&self) -> f64 {
+        self.spread(|r| r.substeps == 4, |r| r.peak_crush_m)
+    }
+
     /// Crush spread across substeps (N = 60).
     pub fn substep_crush_spread(&self) -> f64 {
         self.spread(|r| r.n == 60, |r| r.residual_crush_m)
@@ -258,6 +272,8 @@ impl Curve {
             "crush_at_5_kmh_m": c(5.0),
             "crush_at_56_kmh_m": c(56.0),
             "crush_at_100_kmh_m": c(100.0),
+            "peak_crush_at_56_kmh_m": self.at(56.0).map(|r| round(f64::from(r.peak_crush_m), 4)),
+            "spring_back_share_at_56": self.spring_back_share_at(56.0).map(|x| round(x, 3)),
             "max_disp_at_5_kmh_m": self.max_disp_at(5.0).map(|c| round(f64::from(c), 5)),
             "monotonic_10_to_100": self.monotonic(),
             "finite": self.finite(),
@@ -274,6 +290,11 @@ impl Curve {
                 self.consistency.iter().find(|r| r.n == n && r.substeps == 4)
                     .map(|r| round(f64::from(r.report.residual_crush_m), 4))
             }).collect::<Vec<_>>(),
+            "peak_crush_56_by_n": LOD_NS.iter().map(|&n| {
+                self.consistency.iter().find(|r| r.n == n && r.substeps == 4)
+                    .map(|r| round(f64::from(r.report.peak_crush_m), 4))
+            }).collect::<Vec<_>>(),
+            "lod_peak_crush_spread": round(self.lod_peak_crush_spread(), 4),
             "crush_56_by_substeps": SUBSTEPS.iter().map(|&s| {
                 self.consistency.iter().find(|r| r.n == 60 && r.substeps == s)
                     .map(|r| round(f64::from(r.report.residual_crush_m), 4))
@@ -491,6 +512,7 @@ pub fn run(opts: &RunOptions) -> Result<Value, LabError> {
         "mass_kg",
         "speed_kmh",
         "residual_crush_m",
+        "peak_crush_m",
         "front_displacement_m",
         "rear_displacement_m",
         "peak_decel_g",
@@ -508,6 +530,7 @@ pub fn run(opts: &RunOptions) -> Result<Value, LabError> {
         "substeps",
         "mean_substeps_taken",
         "residual_crush_m",
+        "peak_crush_m",
         "peak_decel_g",
         "clamped_points",
         "finite",
@@ -519,6 +542,7 @@ pub fn run(opts: &RunOptions) -> Result<Value, LabError> {
                 c.mass_kg.to_string(),
                 v.to_string(),
                 f(f64::from(r.residual_crush_m)),
+                f(f64::from(r.peak_crush_m)),
                 f(f64::from(r.front_displacement_m)),
                 f(f64::from(r.rear_displacement_m)),
                 f(f64::from(r.peak_decel_g)),
@@ -538,6 +562,7 @@ pub fn run(opts: &RunOptions) -> Result<Value, LabError> {
                 r.substeps.to_string(),
                 f(r.substeps_taken),
                 f(f64::from(r.report.residual_crush_m)),
+                f(f64::from(r.report.peak_crush_m)),
                 f(f64::from(r.report.peak_decel_g)),
                 r.report.clamped_points.to_string(),
                 r.report.finite.to_string(),
@@ -546,13 +571,20 @@ pub fn run(opts: &RunOptions) -> Result<Value, LabError> {
     }
     table.write(&opts.out, "crush.csv")?;
     consistency.write(&opts.out, "crush_consistency.csv")?;
-    let mut lod = Csv::new(&["car", "control_points", "residual_crush_m", "peak_decel_g"]);
+    let mut lod = Csv::new(&[
+        "car",
+        "control_points",
+        "residual_crush_m",
+        "peak_crush_m",
+        "peak_decel_g",
+    ]);
     for ((c, _), sweep) in curves.iter().zip(&sweeps) {
         for (n, r) in sweep {
             lod.row(&[
                 c.car.name.clone(),
                 n.to_string(),
                 f(f64::from(r.residual_crush_m)),
+                f(f64::from(r.peak_crush_m)),
                 f(f64::from(r.peak_decel_g)),
             ]);
         }
@@ -583,14 +615,12 @@ pub fn run(opts: &RunOptions) -> Result<Value, LabError> {
         .map(|((c, curve), sweep)| {
             let mut v = curve.summary(&c.car.name, c.mass_kg);
             if let (Value::Object(o), false) = (&mut v, sweep.is_empty()) {
-                let crush: Vec<f64> = sweep
-                    .iter()
-                    .map(|(_, r)| f64::from(r.residual_crush_m))
-                    .collect();
-                o.insert(
-                    "sweep_crush_range".into(),
-                    json!(round(sweep_range(&crush), 4)),
-                );
+                let range = |fig: fn(&CrashReport) -> f32| {
+                    let c: Vec<f64> = sweep.iter().map(|(_, r)| f64::from(fig(r))).collect();
+                    json!(round(sweep_range(&c), 4))
+                };
+                o.insert("sweep_crush_range".into(), range(|r| r.residual_crush_m));
+                o.insert("sweep_peak_crush_range".into(), range(|r| r.peak_crush_m));
                 o.insert(
                     "crush_56_sweep".into(),
                     json!(sweep

@@ -486,6 +486,30 @@ pub fn write(out: &Path) -> Result<Value, LabError> {
                         ],
                     );
                 }
+                let _ = writeln!(
+                    md,
+                    "\nDynamic crush at 56 km/h: the car's largest shortening during the impact \
+                     (peak), the share of it that springs back, and the peak by N {:?} (4 \
+                     substeps) with its spread against the N = 60 run and its range over \
+                     N = 20..250 (reported, not a target):\n\n\
+                     | car | peak m | residual m | springs back | peak by N | peak spread | \
+                     peak range over N = 20..250 |\n|---|---|---|---|---|---|---|",
+                    crush::LOD_NS
+                );
+                for c in s["per_car"].as_array().cloned().unwrap_or_default() {
+                    row(
+                        &mut md,
+                        &[
+                            show(&c["car"]),
+                            show(&c["peak_crush_at_56_kmh_m"]),
+                            show(&c["crush_at_56_kmh_m"]),
+                            show(&c["spring_back_share_at_56"]),
+                            show(&c["peak_crush_56_by_n"]),
+                            show(&c["lod_peak_crush_spread"]),
+                            show(&c["sweep_peak_crush_range"]),
+                        ],
+                    );
+                }
                 let _ = writeln!(md, "\n![crush]({dir}/crush.svg)\n\n{}", guide("crush", &s));
                 if s["per_car"][0]["crush_56_sweep"].is_array() {
                     let _ = writeln!(

@@ -204,14 +204,15 @@ fn run(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
         println!("{v}");
     } else {
         println!(
-            "{}: {:.0} km/h, {} control points, {} vertices: residual crush {:.3} m, \
-             front {:.3} m, rear {:.4} m, peak {:.1} g, deviation ok: {}\n\
+            "{}: {:.0} km/h, {} control points, {} vertices: residual crush {:.3} m \
+             (peak {:.3} m), front {:.3} m, rear {:.4} m, peak {:.1} g, deviation ok: {}\n\
              state digest {}, mesh digest {}",
             car.name,
             report.speed_kmh,
             report.control_points,
             mesh.positions.len(),
             report.residual_crush_m,
+            report.peak_crush_m,
             report.front_displacement_m,
             report.rear_displacement_m,
             report.peak_decel_g,

@@ -85,6 +85,10 @@ pub struct CrashReport {
     pub ticks: u64,
     /// Permanent shortening of the car along its length, m.
     pub residual_crush_m: f32,
+    /// Largest shortening of the car along its length during the run, m:
+    /// the dynamic crush, of which `residual_crush_m` is what stays once
+    /// the structure has sprung back.
+    pub peak_crush_m: f32,
     /// Mean permanent displacement of the front-most quarter of points, m.
     pub front_displacement_m: f32,
     /// Mean permanent displacement of the rear-most quarter of points, m.
@@ -253,6 +257,8 @@ struct Track {
     deviation_ok: bool,
     finite: bool,
     peak_decel_g: f32,
+    /// Largest shortening of the control points along the car's length, m.
+    peak_crush_m: f32,
     max_tilt_deg: f32,
     max_energy_j: f32,
     /// Speed at the first contact, m/s (`None` before it).
@@ -305,6 +311,7 @@ impl Scene {
                 deviation_ok: true,
                 finite: true,
                 peak_decel_g: 0.0,
+                peak_crush_m: 0.0,
                 max_tilt_deg: 0.0,
                 max_energy_j: 0.0,
                 impact_speed: None,
@@ -327,6 +334,9 @@ impl Scene {
             let d = self.world.deformable(t.car)?;
             t.deviation_ok &= d.within_deviation(1e-4);
             t.finite &= d.positions().iter().all(|p| p.is_finite());
+            let points = &d.positions()[..d.len()];
+            let crush = length_m(d.rest()) - length_m(points);
+            t.peak_crush_m = t.peak_crush_m.max(crush);
             let s = self.world.snapshot(t.car)?;
             t.finite &= s.position.is_finite() && s.linvel.is_finite() && s.angvel.is_finite();
             t.max_tilt_deg = t.max_tilt_deg.max(tilt_deg(s.rotation));
@@ -422,14 +432,8 @@ impl Scene {
         let damage = world.damage(car)?;
         let rest = &model.control.rest;
         let disp: Vec<Vec3> = damage.points().iter().map(|q| q.to_metres()).collect();
-        let extent = |pts: &mut dyn Iterator<Item = f32>| {
-            let (lo, hi) = pts.fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), x| {
-                (lo.min(x), hi.max(x))
-            });
-            hi - lo
-        };
-        let rest_len = extent(&mut rest.iter().map(|p| p.x));
-        let now_len = extent(&mut rest.iter().zip(&disp).map(|(p, d)| p.x + d.x));
+        let now: Vec<Vec3> = rest.iter().zip(&disp).map(|(p, d)| *p + *d).collect();
+        let residual_crush_m = length_m(rest) - length_m(&now);
         let order = sorted_by(rest, |p| p.x);
         let quarter = (rest.len() / 4).max(1);
         let mean =
@@ -446,7 +450,8 @@ impl Scene {
             speed_kmh: cfg.speed_kmh,
             control_points: cfg.control_points,
             ticks: world.tick(),
-            residual_crush_m: rest_len - now_len,
+            residual_crush_m,
+            peak_crush_m: t.peak_crush_m.max(residual_crush_m),
             front_displacement_m: mean(&order[order.len() - quarter..]),
             rear_displacement_m: mean(&order[..quarter]),
             max_deviation_ok: t.deviation_ok,
@@ -462,6 +467,16 @@ impl Scene {
             rest_points: rest.clone(),
         })
     }
+}
+
+/// Extent of points along the car's length (its x axis), m.
+fn length_m(points: &[Vec3]) -> f32 {
+    let (lo, hi) = points
+        .iter()
+        .fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), p| {
+            (lo.min(p.x), hi.max(p.x))
+        });
+    hi - lo
 }
 
 /// Angle between a body's up axis and the vertical, degrees (0 upright,
@@ -746,6 +761,7 @@ mod tests {
             deviation_ok: true,
             finite: true,
             peak_decel_g: 0.0,
+            peak_crush_m: 0.0,
             max_tilt_deg: 0.0,
             max_energy_j: 0.0,
             impact_speed: None,

@@ -255,6 +255,29 @@ fn head_on_50_kmh_dents_the_front_not_the_rear() {
     );
 }
 
+/// A 5 km/h knock is elastic: the front gives by several centimetres during
+/// the impact (8.7 cm on the default car) and springs back to within the
+/// 1 mm target; at 56 km/h part of the dynamic crush springs back too
+/// (0.67 m at the peak, 0.41 m left).
+#[test]
+fn the_structure_gives_during_the_impact_and_springs_back() {
+    let car = cars_support::default();
+    let slow = crash(&car, 5.0);
+    assert!(
+        slow.peak_crush_m > 0.02 && slow.max_displacement_m <= 0.001,
+        "5 km/h: peak crush {:.4} m, left {:.4} m",
+        slow.peak_crush_m,
+        slow.max_displacement_m
+    );
+    let hard = crash(&car, 56.0);
+    assert!(
+        hard.peak_crush_m > hard.residual_crush_m + 0.05,
+        "56 km/h: peak crush {:.3} m, residual {:.3} m",
+        hard.peak_crush_m,
+        hard.residual_crush_m
+    );
+}
+
 #[test]
 fn same_crash_same_digest() {
     let car = cars_support::default();
