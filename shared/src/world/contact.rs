@@ -393,45 +393,148 @@ fn pair_inv_mass(motion: &Motion, other: Option<Motion>, dir: Vec3, at: Vec3) ->
     motion.inv_effective_mass(dir, at) + other.map_or(0.0, |m| m.inv_effective_mass(dir, at))
 }
 
+/// Gauss-Seidel passes over the bottomed points of a substep. One pass let
+/// the first point take the whole stop and turn the body about it: at
+/// 160 km/h, four bottomed points three of which lie on one side rolled the
+/// Fox WRC past 90°.
+const BOTTOMING_PASSES: usize = 8;
+
 /// After the deviation clamp: a point still inside a target by more than the
-/// slop is crushed solid, so the body itself must stop there. Its approach
-/// velocity at the point is removed with a rigid impulse, and the body is
-/// moved out by the depth (a position correction, which adds no velocity: a
-/// deep penetration cannot launch the car).
+/// slop is crushed solid, so the body itself must stop there. The body is
+/// moved out by the depths (a position correction, which adds no velocity:
+/// a deep penetration cannot launch the car) and its approach velocity at
+/// the points is removed with rigid impulses, each point's accumulated
+/// impulse never pulling, both over [`BOTTOMING_PASSES`] passes so the
+/// points share the stop.
 pub(super) fn resolve_bottoming(
     deform: &Deformable,
     motion: &mut Motion,
     targets: &[&Target<'_>],
     reactions: &mut Vec<Reaction>,
 ) {
+    // (point, target, the target's outward normal there) of every point
+    // crushed solid.
+    let mut hits: Vec<(usize, usize, Vec3)> = Vec::new();
     for i in 0..deform.len() {
         let world = motion.to_world(deform.positions()[i]);
-        for t in targets {
-            if world.cmplt(t.min).any() || world.cmpgt(t.max).any() {
-                continue;
-            }
-            let proj = t.shape.project_point(&t.pose, world, false);
-            let out = proj.point - world;
-            let depth = out.length();
-            if !proj.is_inside || depth < SLOP_M {
-                continue;
-            }
-            let n = out / depth;
-            let w = motion.inv_effective_mass(n, world);
-            motion.apply_displacement(n * ((depth - SLOP_M) / w), world);
-            let vn = motion.velocity_at(world).dot(n);
-            if vn >= 0.0 {
-                continue;
-            }
-            let j = n * (-vn / w);
-            motion.apply_impulse(j, world);
-            if let Some((car, _)) = t.car {
-                reactions.push(Reaction {
-                    car,
-                    impulse: -j,
-                    at: world,
-                });
+        for (k, t) in targets.iter().enumerate() {
+            if let Some((n, _)) = bottomed(t, world) {
+                hits.push((i, k, n));
             }
         }
+    }
+    if hits.is_empty() {
+        return;
+    }
+    for _ in 0..BOTTOMING_PASSES {
+        for &(i, k, _) in &hits {
+            let world = motion.to_world(deform.positions()[i]);
+            if let Some((n, depth)) = bottomed(targets[k], world) {
+                let w = motion.inv_effective_mass(n, world);
+                motion.apply_displacement(n * ((depth - SLOP_M) / w), world);
+            }
+        }
+    }
+    let mut total = vec![0.0f32; hits.len()];
+    for _ in 0..BOTTOMING_PASSES {
+        for (&(i, _, n), acc) in hits.iter().zip(total.iter_mut()) {
+            let world = motion.to_world(deform.positions()[i]);
+            let vn = motion.velocity_at(world).dot(n);
+            let w = motion.inv_effective_mass(n, world);
+            let next = (*acc - vn / w).max(0.0);
+            let dj = next - *acc;
+            *acc = next;
+            if dj != 0.0 {
+                motion.apply_impulse(n * dj, world);
+            }
+        }
+    }
+    for (&(i, k, n), &acc) in hits.iter().zip(&total) {
+        if let (Some((car, _)), true) = (targets[k].car, acc > 0.0) {
+            reactions.push(Reaction {
+                car,
+                impulse: -n * acc,
+                at: motion.to_world(deform.positions()[i]),
+            });
+        }
+    }
+}
+
+/// The outward normal and depth of a world point inside `t` by more than
+/// the slop.
+fn bottomed(t: &Target<'_>, world: Vec3) -> Option<(Vec3, f32)> {
+    if world.cmplt(t.min).any() || world.cmpgt(t.max).any() {
+        return None;
+    }
+    let proj = t.shape.project_point(&t.pose, world, false);
+    let out = proj.point - world;
+    let depth = out.length();
+    (proj.is_inside && depth >= SLOP_M).then(|| (out / depth, depth))
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)] // tests unwrap what they set up
+    use super::*;
+    use crate::mesh::default_car;
+    use crate::scenario::{crash_model, CrashConfig};
+    use glam::Quat;
+    use parry3d::shape::HalfSpace;
+
+    /// The default car's front pressed 15 cm into a rigid wall at 20 m/s
+    /// (every point crushed solid there): the bottoming stops the car at
+    /// its four points in the wall at once, neither bouncing nor spinning
+    /// (8 passes: the body keeps 0.18 m/s backwards, 1.1 rad/s, every point
+    /// within 0.6 m/s of rest along the wall's normal). One pass, the first
+    /// point taking the stop and the next ones turning the body about it,
+    /// threw the car back at 1.9 m/s, yawing at 6.0 rad/s, one point leaving
+    /// the wall at 6.7 m/s.
+    #[test]
+    fn bottomed_points_share_the_stop() {
+        const DEPTH: f32 = 0.15;
+        let cfg = CrashConfig::default();
+        let model = crash_model(&default_car(), &cfg).unwrap();
+        let deform =
+            Deformable::new(&model.control, &model.materials, &model.table, &cfg.sim).unwrap();
+        let front = deform.positions()[..deform.len()]
+            .iter()
+            .fold(f32::NEG_INFINITY, |m, p| m.max(p.x));
+        let mut motion = Motion {
+            pos: Vec3::ZERO,
+            rot: Quat::IDENTITY,
+            lin: Vec3::new(20.0, 0.0, 0.0),
+            ang: Vec3::ZERO,
+            inv_mass: 1.0 / model.mass_kg,
+            inv_inertia: model.principal_inertia().recip(),
+        };
+        let wall = HalfSpace::new(-Vec3::X);
+        let pose = Pose::from_translation(Vec3::new(front - DEPTH, 0.0, 0.0));
+        let target = Target {
+            shape: &wall,
+            pose,
+            prev_pose: pose,
+            min: Vec3::new(front - DEPTH, f32::MIN, f32::MIN),
+            max: Vec3::MAX,
+            car: None,
+            ground: false,
+        };
+        let inside: Vec<usize> = (0..deform.len())
+            .filter(|&i| deform.positions()[i].x > front - DEPTH + SLOP_M)
+            .collect();
+        assert!(inside.len() >= 3, "{} points in the wall", inside.len());
+        resolve_bottoming(&deform, &mut motion, &[&target], &mut Vec::new());
+        for &i in &inside {
+            let v = motion.velocity_at(motion.to_world(deform.positions()[i])).x;
+            assert!(
+                v.abs() < 1.0,
+                "point {i} moves at {v:.2} m/s along the wall's normal"
+            );
+        }
+        assert!(
+            motion.lin.x.abs() < 0.5 && motion.ang.length() < 2.0,
+            "the body leaves at {:.2} m/s, spinning at {:.2} rad/s",
+            motion.lin.x,
+            motion.ang.length()
+        );
     }
 }
