@@ -96,6 +96,11 @@ fn machine() -> (String, String) {
     (cpus, model)
 }
 
+/// The cells of a table row: `v`'s value at each key, shown.
+fn cells_of(v: &Value, keys: &[&str]) -> Vec<String> {
+    keys.iter().map(|k| show(&v[*k])).collect()
+}
+
 fn row(md: &mut String, cells: &[String]) {
     let _ = writeln!(md, "| {} |", cells.join(" | "));
 }
@@ -436,25 +441,25 @@ pub fn write(out: &Path) -> Result<Value, LabError> {
                         .as_array()
                         .map(|a| a.iter().map(show).collect::<Vec<_>>().join(", "))
                         .unwrap_or_default();
-                    let mut cells: Vec<String> = [
-                        "car",
-                        "mass_kg",
-                        "b0_kmh",
-                        "b1_kmh_per_m",
-                        "r2",
-                        "crush_at_5_kmh_m",
-                        "crush_at_56_kmh_m",
-                        "crush_at_100_kmh_m",
-                        "max_disp_at_5_kmh_m",
-                        "clamped_points_below_100_kmh",
-                        "max_roll_pitch_deg",
-                        "lod_crush_spread",
-                        "substep_crush_spread",
-                        "decel_spread",
-                    ]
-                    .iter()
-                    .map(|k| show(&c[*k]))
-                    .collect();
+                    let mut cells = cells_of(
+                        &c,
+                        &[
+                            "car",
+                            "mass_kg",
+                            "b0_kmh",
+                            "b1_kmh_per_m",
+                            "r2",
+                            "crush_at_5_kmh_m",
+                            "crush_at_56_kmh_m",
+                            "crush_at_100_kmh_m",
+                            "max_disp_at_5_kmh_m",
+                            "clamped_points_below_100_kmh",
+                            "max_roll_pitch_deg",
+                            "lod_crush_spread",
+                            "substep_crush_spread",
+                            "decel_spread",
+                        ],
+                    );
                     cells.push(failing);
                     cells.push(show(&c["meets_targets"]));
                     row(&mut md, &cells);
@@ -472,19 +477,17 @@ pub fn write(out: &Path) -> Result<Value, LabError> {
                     crush::RELABEL_SEEDS
                 );
                 for c in s["per_car"].as_array().cloned().unwrap_or_default() {
-                    row(
-                        &mut md,
-                        &[
-                            show(&c["car"]),
-                            show(&c["crush_56_by_n"]),
-                            show(&c["crush_56_by_substeps"]),
-                            show(&c["substeps_taken_at_56"]),
-                            show(&c["crush_56_relabeled"]),
-                            show(&c["label_crush_spread"]),
-                            show(&c["label_decel_spread"]),
-                            show(&c["sweep_crush_range"]),
-                        ],
-                    );
+                    let keys = [
+                        "car",
+                        "crush_56_by_n",
+                        "crush_56_by_substeps",
+                        "substeps_taken_at_56",
+                        "crush_56_relabeled",
+                        "label_crush_spread",
+                        "label_decel_spread",
+                        "sweep_crush_range",
+                    ];
+                    row(&mut md, &cells_of(&c, &keys));
                 }
                 let _ = writeln!(
                     md,
@@ -497,18 +500,16 @@ pub fn write(out: &Path) -> Result<Value, LabError> {
                     crush::LOD_NS
                 );
                 for c in s["per_car"].as_array().cloned().unwrap_or_default() {
-                    row(
-                        &mut md,
-                        &[
-                            show(&c["car"]),
-                            show(&c["peak_crush_at_56_kmh_m"]),
-                            show(&c["crush_at_56_kmh_m"]),
-                            show(&c["spring_back_share_at_56"]),
-                            show(&c["peak_crush_56_by_n"]),
-                            show(&c["lod_peak_crush_spread"]),
-                            show(&c["sweep_peak_crush_range"]),
-                        ],
-                    );
+                    let keys = [
+                        "car",
+                        "peak_crush_at_56_kmh_m",
+                        "crush_at_56_kmh_m",
+                        "spring_back_share_at_56",
+                        "peak_crush_56_by_n",
+                        "lod_peak_crush_spread",
+                        "sweep_peak_crush_range",
+                    ];
+                    row(&mut md, &cells_of(&c, &keys));
                 }
                 let _ = writeln!(md, "\n![crush]({dir}/crush.svg)\n\n{}", guide("crush", &s));
                 if s["per_car"][0]["crush_56_sweep"].is_array() {
