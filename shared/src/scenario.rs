@@ -257,6 +257,8 @@ struct Track {
     deviation_ok: bool,
     finite: bool,
     peak_decel_g: f32,
+    /// Length of the rest control points along the car's x axis, m.
+    rest_length_m: f32,
     /// Largest shortening of the control points along the car's length, m.
     peak_crush_m: f32,
     max_tilt_deg: f32,
@@ -311,6 +313,7 @@ impl Scene {
                 deviation_ok: true,
                 finite: true,
                 peak_decel_g: 0.0,
+                rest_length_m: length_m(&model.control.rest),
                 peak_crush_m: 0.0,
                 max_tilt_deg: 0.0,
                 max_energy_j: 0.0,
@@ -334,8 +337,7 @@ impl Scene {
             let d = self.world.deformable(t.car)?;
             t.deviation_ok &= d.within_deviation(1e-4);
             t.finite &= d.positions().iter().all(|p| p.is_finite());
-            let points = &d.positions()[..d.len()];
-            let crush = length_m(d.rest()) - length_m(points);
+            let crush = t.rest_length_m - length_m(&d.positions()[..d.len()]);
             t.peak_crush_m = t.peak_crush_m.max(crush);
             let s = self.world.snapshot(t.car)?;
             t.finite &= s.position.is_finite() && s.linvel.is_finite() && s.angvel.is_finite();
@@ -433,7 +435,7 @@ impl Scene {
         let rest = &model.control.rest;
         let disp: Vec<Vec3> = damage.points().iter().map(|q| q.to_metres()).collect();
         let now: Vec<Vec3> = rest.iter().zip(&disp).map(|(p, d)| *p + *d).collect();
-        let residual_crush_m = length_m(rest) - length_m(&now);
+        let residual_crush_m = t.rest_length_m - length_m(&now);
         let order = sorted_by(rest, |p| p.x);
         let quarter = (rest.len() / 4).max(1);
         let mean =
@@ -761,6 +763,7 @@ mod tests {
             deviation_ok: true,
             finite: true,
             peak_decel_g: 0.0,
+            rest_length_m: 0.0,
             peak_crush_m: 0.0,
             max_tilt_deg: 0.0,
             max_energy_j: 0.0,
