@@ -32,7 +32,9 @@ use crumple_shared::mesh::RenderMesh;
 use std::sync::Arc;
 
 use crumple_shared::rng::SplitMix64;
-use crumple_shared::scenario::{crash_model, run_crash, run_crash_of, CrashConfig, CrashReport};
+use crumple_shared::scenario::{
+    crash_model, run_crash, run_crash_of, run_rebound, CrashConfig, CrashReport, Rebound,
+};
 use crumple_shared::solver::{MaterialTable, SimParams};
 use serde_json::{json, Value};
 
@@ -97,6 +99,9 @@ pub struct Curve {
     /// of [`RELABEL_SEEDS`] ([`relabeled_runs`]; left empty by
     /// [`curve_with`], which `crush-search` calls per candidate table).
     pub relabeled: Vec<CrashReport>,
+    /// How the car leaves the wall at each speed of the sweep, N = 60
+    /// ([`rebounds`]; left empty by [`curve_with`]).
+    pub rebounds: Vec<(f32, Rebound)>,
     /// The fit `V = b0 + b1 C` over 10..100 km/h (km/h, km/h per m).
     pub fit: Option<LineFit>,
 }
@@ -117,6 +122,15 @@ impl Curve {
         let r = self.at(kmh)?;
         let peak = f64::from(r.peak_crush_m);
         (peak > 1e-6).then(|| (peak - f64::from(r.residual_crush_m)) / peak)
+    }
+
+    /// The coefficient of restitution at a speed of the sweep (`None` where
+    /// the car was still touching the wall after the impact phase).
+    pub fn restitution_at(&self, kmh: f32) -> Option<f32> {
+        self.rebounds
+            .iter()
+            .find(|(v, _)| *v == kmh)
+            .and_then(|(_, r)| r.restitution())
     }
 
     /// Largest permanent point displacement at a speed, m.
@@ -274,6 +288,8 @@ impl Curve {
             "crush_at_100_kmh_m": c(100.0),
             "peak_crush_at_56_kmh_m": self.at(56.0).map(|r| round(f64::from(r.peak_crush_m), 4)),
             "spring_back_share_at_56": self.spring_back_share_at(56.0).map(|x| round(x, 3)),
+            "restitution_at_5_kmh": self.restitution_at(5.0).map(|e| round(f64::from(e), 3)),
+            "restitution_at_56_kmh": self.restitution_at(56.0).map(|e| round(f64::from(e), 3)),
             "max_disp_at_5_kmh_m": self.max_disp_at(5.0).map(|c| round(f64::from(c), 5)),
             "monotonic_10_to_100": self.monotonic(),
             "finite": self.finite(),
@@ -400,7 +416,25 @@ pub fn curve_with(
         runs,
         consistency,
         relabeled: Vec::new(),
+        rebounds: Vec::new(),
     })
+}
+
+/// The rebound at every speed of `speeds` (N = 60, 4 substeps;
+/// `scenario::run_rebound`), for [`Curve::rebounds`].
+pub fn rebounds(
+    mesh: &RenderMesh,
+    mass_kg: f32,
+    table: &MaterialTable,
+    speeds: &[f32],
+    tick: &mut dyn FnMut(),
+) -> Result<Vec<(f32, Rebound)>, LabError> {
+    let mut out = Vec::with_capacity(speeds.len());
+    for &v in speeds {
+        out.push((v, run_rebound(mesh, &config(v, mass_kg, 60, 4, table))?));
+        tick();
+    }
+    Ok(out)
 }
 
 /// The crash at 56 km/h, N = 60, 4 substeps, with the points renumbered by
@@ -486,7 +520,8 @@ pub fn run(opts: &RunOptions) -> Result<Value, LabError> {
         (&LOD_NS, &SUBSTEPS)
     };
     let sweep_ns: &[u32] = if opts.quick { &[] } else { &SWEEP_NS };
-    let per_car = speeds.len() + ns.len() + subs.len() - 1 + RELABEL_SEEDS.len() + sweep_ns.len();
+    let per_car =
+        2 * speeds.len() + ns.len() + subs.len() - 1 + RELABEL_SEEDS.len() + sweep_ns.len();
     let pb = progress::bar((cars.len() * per_car) as u64, "crush");
     let mut curves: Vec<(&FleetCar, Curve)> = Vec::new();
     let mut sweeps = Vec::new();
@@ -495,6 +530,7 @@ pub fn run(opts: &RunOptions) -> Result<Value, LabError> {
         let (mesh, mass) = (&c.car.mesh, c.mass_kg);
         let mut curve = curve_with(mesh, mass, &table, &speeds, ns, subs, &mut || pb.inc(1))?;
         curve.relabeled = relabeled_runs(mesh, mass, &table, &mut || pb.inc(1))?;
+        curve.rebounds = rebounds(mesh, mass, &table, &speeds, &mut || pb.inc(1))?;
         sweeps.push(lod_sweep(
             mesh,
             mass,
@@ -521,6 +557,7 @@ pub fn run(opts: &RunOptions) -> Result<Value, LabError> {
         "max_roll_pitch_deg",
         "max_energy_ratio",
         "rebound_speed_ratio",
+        "restitution",
         "finite",
     ]);
     let mut consistency = Csv::new(&[
@@ -551,6 +588,9 @@ pub fn run(opts: &RunOptions) -> Result<Value, LabError> {
                 f(f64::from(r.max_roll_pitch_deg)),
                 f(f64::from(r.max_energy_ratio)),
                 f(f64::from(r.rebound_speed_ratio)),
+                curve
+                    .restitution_at(*v)
+                    .map_or(String::new(), |e| f(f64::from(e))),
                 r.finite.to_string(),
             ]);
         }

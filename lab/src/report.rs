@@ -492,11 +492,13 @@ pub fn write(out: &Path) -> Result<Value, LabError> {
                 let _ = writeln!(
                     md,
                     "\nDynamic crush at 56 km/h: the car's largest shortening during the impact \
-                     (peak), the share of it that springs back, and the peak by N {:?} (4 \
-                     substeps) with its spread against the N = 60 run and its range over \
-                     N = 20..250 (reported, not a target):\n\n\
-                     | car | peak m | residual m | springs back | peak by N | peak spread | \
-                     peak range over N = 20..250 |\n|---|---|---|---|---|---|---|",
+                     (peak), the share of it that springs back, the coefficient of restitution \
+                     (the speed leaving the wall over the impact speed; at 5 km/h too), and the \
+                     peak by N {:?} (4 substeps) with its spread against the N = 60 run and its \
+                     range over N = 20..250 (reported, not targets):\n\n\
+                     | car | peak m | residual m | springs back | restitution | restitution at \
+                     5 km/h | peak by N | peak spread | peak range over N = 20..250 |\n\
+                     |---|---|---|---|---|---|---|---|---|",
                     crush::LOD_NS
                 );
                 for c in s["per_car"].as_array().cloned().unwrap_or_default() {
@@ -505,6 +507,8 @@ pub fn write(out: &Path) -> Result<Value, LabError> {
                         "peak_crush_at_56_kmh_m",
                         "crush_at_56_kmh_m",
                         "spring_back_share_at_56",
+                        "restitution_at_56_kmh",
+                        "restitution_at_5_kmh",
                         "peak_crush_56_by_n",
                         "lod_peak_crush_spread",
                         "sweep_peak_crush_range",

@@ -1,6 +1,7 @@
 //! How a car leaves the wall in the crash scene (`scenario::run_crash`, the
 //! same run as the crash demo): the rebound speed over the impact speed when
-//! the contact ends (the restitution), and, over the first second, the
+//! the contact ends (the restitution, from `scenario::run_rebound`, where the
+//! car coasts until it has left the wall), and, over the first second, the
 //! largest upward speed and pitch-or-roll rate of the body, then the run's
 //! largest tilt; and the impulse the barrier gave the body until the
 //! contact ended (`World::contact_impulse`): its size, its vertical part
@@ -15,7 +16,7 @@ use std::process::ExitCode;
 
 use clap::Parser;
 use crumple_shared::asset::{load_car, CarAsset, Overrides};
-use crumple_shared::scenario::{run_crash_with, CrashConfig};
+use crumple_shared::scenario::{run_crash_with, run_rebound, CrashConfig};
 use crumple_shared::world::{CarId, CarInput, World};
 
 #[derive(Parser, Debug)]
@@ -34,8 +35,8 @@ struct Args {
 #[derive(Default)]
 struct Watch {
     touched: bool,
-    /// Forward speed when the contact ended, m/s.
-    leave_m_s: Option<f32>,
+    /// Whether the contact has ended.
+    left: bool,
     max_up_m_s: f32,
     max_turn_rad_s: f32,
     ticks: u32,
@@ -72,7 +73,7 @@ fn run(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
             w.ticks += 1;
             if let Ok(s) = world.snapshot(CarId(0)) {
                 w.touched |= stats.contacts > 0;
-                if w.touched && w.leave_m_s.is_none() {
+                if w.touched && !w.left {
                     if let Ok(j) = world.contact_impulse(CarId(0)) {
                         w.impulse_ns += j.linear_ns;
                         // Nose up turns +X (forward) towards +Y about +Z
@@ -80,7 +81,7 @@ fn run(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
                         w.nose_down_nms -= j.angular_nms.dot(s.rotation * glam::Vec3::Z);
                     }
                     if stats.contacts == 0 {
-                        w.leave_m_s = Some(s.linvel.dot(s.rotation * glam::Vec3::X));
+                        w.left = true;
                     }
                 }
                 if w.ticks <= 60 {
@@ -92,9 +93,9 @@ fn run(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
             stats
         };
         let report = run_crash_with(&car.mesh, &cfg, &mut step)?;
-        let restitution = w.leave_m_s.map_or("still touching".to_string(), |v| {
-            format!("{:.3}", -v / (speed_kmh / 3.6))
-        });
+        let restitution = run_rebound(&car.mesh, &cfg)?
+            .restitution()
+            .map_or("still touching".to_string(), |e| format!("{e:.3}"));
         let j = w.impulse_ns.length();
         let arm = if j > 0.0 { w.nose_down_nms / j } else { 0.0 };
         println!(

@@ -119,7 +119,9 @@ pub struct CrashReport {
     pub max_energy_ratio: f32,
     /// Largest speed of the car after its first contact during the impact
     /// phase, over its speed at that contact (above 1: the impact sped the
-    /// car up).
+    /// car up). A check, not the rebound: the car is still moving forward
+    /// after its first contact, and the impact phase ends once it stops
+    /// (the rebound is [`run_rebound`]'s).
     pub rebound_speed_ratio: f32,
     /// The final quantised damage of the car.
     #[serde(skip)]
@@ -230,6 +232,44 @@ pub fn run_crash_with(
     crash_scene(crash_model(mesh, cfg)?, cfg, step)
 }
 
+/// How a car leaves the barrier of the crash scene ([`run_rebound`]).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Rebound {
+    /// Speed at the first contact, m/s.
+    pub impact_m_s: f32,
+    /// Speed away from the barrier along the car's heading on the first
+    /// tick after the contact ended, m/s; `None` if the car was still
+    /// touching it after [`IMPACT_S`] (crushed solid against it, or pressed
+    /// on by its own weight).
+    pub leave_m_s: Option<f32>,
+}
+
+impl Rebound {
+    /// The coefficient of restitution: the speed leaving the barrier over
+    /// the speed hitting it (0: the car stays at the wall, 1: it bounces
+    /// back as fast as it came).
+    pub fn restitution(&self) -> Option<f32> {
+        self.leave_m_s
+            .filter(|_| self.impact_m_s > 0.0)
+            .map(|v| v / self.impact_m_s)
+    }
+}
+
+/// The crash scene's impact coasting on until the car has left the barrier
+/// again: the rebound, which the crash scene itself (that backs off under
+/// throttle once the car stops moving forward) does not show. The same run
+/// as [`run_crash`] up to the tick the car stops.
+pub fn run_rebound(mesh: &RenderMesh, cfg: &CrashConfig) -> Result<Rebound, WorldError> {
+    let (world, car) = crash_world(crash_model(mesh, cfg)?, cfg)?;
+    let mut scene = Scene::new(world, &[car])?;
+    scene.impact(&mut |world, inputs| world.step(inputs), Impact::UntilApart)?;
+    let t = &scene.tracks[0];
+    Ok(Rebound {
+        impact_m_s: t.impact_speed.unwrap_or(0.0),
+        leave_m_s: t.leave_m_s,
+    })
+}
+
 /// The crash scene of a model, every tick taken by `step`.
 fn crash_scene(
     model: Arc<CarModel>,
@@ -266,6 +306,9 @@ struct Track {
     /// Speed at the first contact, m/s (`None` before it).
     impact_speed: Option<f32>,
     max_speed_after: f32,
+    /// Speed away from what it hit, along the heading, on the first
+    /// coasting tick without contact after the impact, m/s.
+    leave_m_s: Option<f32>,
     last_v: Vec3,
 }
 
@@ -284,6 +327,9 @@ enum Impact {
     /// Once something touched and every car has stopped moving forward (or
     /// [`IMPACT_S`] passed).
     UntilStopped,
+    /// Once something touched and every car has left it again (or
+    /// [`IMPACT_S`] passed).
+    UntilApart,
     /// After this many seconds.
     For(f32),
 }
@@ -319,6 +365,7 @@ impl Scene {
                 max_energy_j: 0.0,
                 impact_speed: None,
                 max_speed_after: 0.0,
+                leave_m_s: None,
                 last_v: s.linvel,
             };
             t.start_kinetic_j = t.energy(&s, world.params().gravity_m_s2);
@@ -349,7 +396,12 @@ impl Scene {
                 let speed = s.linvel.length();
                 match t.impact_speed {
                     None if contact => t.impact_speed = Some(t.last_v.length()),
-                    Some(_) => t.max_speed_after = t.max_speed_after.max(speed),
+                    Some(_) => {
+                        t.max_speed_after = t.max_speed_after.max(speed);
+                        if !contact && t.leave_m_s.is_none() {
+                            t.leave_m_s = Some(-s.linvel.dot(t.heading));
+                        }
+                    }
                     None => {}
                 }
             }
@@ -376,15 +428,20 @@ impl Scene {
 
     /// The impact phase: no input, the cars coast into what they hit.
     fn impact(&mut self, step: &mut Stepper<'_>, how: Impact) -> Result<(), WorldError> {
-        let (limit, until_stopped) = match how {
-            Impact::UntilStopped => (IMPACT_S, true),
-            Impact::For(s) => (s, false),
+        let limit = match how {
+            Impact::For(s) => s,
+            Impact::UntilStopped | Impact::UntilApart => IMPACT_S,
         };
         let mut touched = false;
         for _ in 0..self.ticks(limit) {
             let stats = self.tick(step, CarInput::default(), true)?;
             touched |= stats.contacts > 0;
-            if until_stopped && touched {
+            if matches!(how, Impact::UntilApart)
+                && self.tracks.iter().all(|t| t.leave_m_s.is_some())
+            {
+                break;
+            }
+            if matches!(how, Impact::UntilStopped) && touched {
                 let mut stopped = true;
                 for t in &self.tracks {
                     stopped &= self.world.snapshot(t.car)?.linvel.dot(t.heading) <= 0.0;
@@ -769,6 +826,7 @@ mod tests {
             max_energy_j: 0.0,
             impact_speed: None,
             max_speed_after: 0.0,
+            leave_m_s: None,
             last_v: Vec3::ZERO,
         };
         let s = CarSnapshot {

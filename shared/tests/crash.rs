@@ -24,8 +24,8 @@ use std::sync::Arc;
 
 use crumple_shared::rng::SplitMix64;
 use crumple_shared::scenario::{
-    crash_model, run_car_car, run_crash, run_crash_of, run_rollover, run_wall_slide, CrashConfig,
-    CrashReport,
+    crash_model, run_car_car, run_crash, run_crash_of, run_rebound, run_rollover, run_wall_slide,
+    CrashConfig, CrashReport,
 };
 
 /// One row of the checked-in target table: residual crush bands (m) at the
@@ -275,6 +275,62 @@ fn the_structure_gives_during_the_impact_and_springs_back() {
         "56 km/h: peak crush {:.3} m, residual {:.3} m",
         hard.peak_crush_m,
         hard.residual_crush_m
+    );
+}
+
+/// The coefficient of restitution (`scenario::run_rebound`: the speed
+/// leaving the wall over the impact speed) of `car` at `speed_kmh`.
+fn restitution(car: &TestCar, speed_kmh: f32) -> f32 {
+    let cfg = CrashConfig {
+        speed_kmh,
+        mass_kg: car.mass_kg,
+        ..CrashConfig::default()
+    };
+    let r = run_rebound(&car.mesh, &cfg).unwrap();
+    r.restitution()
+        .unwrap_or_else(|| panic!("{} at {speed_kmh} km/h: still touching the wall", car.name))
+}
+
+/// The harder the impact, the more of it the structure keeps: the default
+/// car leaves the wall at 0.72 of its impact speed at 5 km/h, 0.53 at
+/// 20 km/h and 0.28 at 56 km/h, always backwards and slower than it came.
+#[test]
+fn the_car_rebounds_less_the_harder_it_hits() {
+    let car = cars_support::default();
+    let e: Vec<f32> = [5.0, 20.0, 56.0]
+        .iter()
+        .map(|&v| restitution(&car, v))
+        .collect();
+    assert!(
+        e.iter().all(|&x| x > 0.0 && x < 1.0),
+        "restitution at 5, 20, 56 km/h: {e:?}"
+    );
+    assert!(
+        e.windows(2).all(|w| w[1] < w[0]) && e[2] < 0.5,
+        "restitution at 5, 20, 56 km/h: {e:?}"
+    );
+}
+
+/// Published barrier and car-to-car tests rebound at about 0.1 of the
+/// closing speed at medium and high speed (Howard et al., SAE 931842;
+/// Monson & Germane, SAE 1999-01-0097, over NHTSA's crash tests: it falls as
+/// the speed rises). Asks for at most 0.2 at 56 km/h on every car. Fails
+/// today: the structure is too elastic (`crumple-lab crush`,
+/// `restitution_at_56_kmh`): 0.28 (default car), 0.31 (Cordos), 0.36
+/// (Evos), 0.30 (Fox kitcar and WRC); only the Fox super500 meets it (0.18).
+#[test]
+#[ignore = "issue 7 (not met): restitution 0.18-0.36 at 56 km/h, real cars about 0.1"]
+fn a_56_kmh_crash_rebounds_as_little_as_a_real_cars() {
+    let mut misses = Vec::new();
+    for car in cars_support::fleet() {
+        let e = restitution(&car, 56.0);
+        if e > 0.2 {
+            misses.push(format!("{}: {e:.3}", car.name));
+        }
+    }
+    assert!(
+        misses.is_empty(),
+        "restitution at 56 km/h above 0.2: {misses:?}"
     );
 }
 
