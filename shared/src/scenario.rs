@@ -239,7 +239,7 @@ pub struct Rebound {
     pub impact_m_s: f32,
     /// Speed away from the barrier along the car's heading on the first
     /// tick after the contact ended, m/s; `None` if the car was still
-    /// touching it after [`IMPACT_S`] (crushed solid against it, or pressed
+    /// touching it after the impact phase's 3 s (crushed solid against it, or pressed
     /// on by its own weight).
     pub leave_m_s: Option<f32>,
 }
