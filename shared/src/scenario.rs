@@ -238,9 +238,10 @@ pub struct Rebound {
     /// Speed at the first contact, m/s.
     pub impact_m_s: f32,
     /// Speed away from the barrier along the car's heading on the first
-    /// tick after the contact ended, m/s; `None` if the car was still
-    /// touching it after the impact phase's 3 s (crushed solid against it, or pressed
-    /// on by its own weight).
+    /// tick after the contact ended (a contact lapsing while the car still
+    /// moves towards the barrier does not count), m/s; `None` if the car
+    /// was still touching it after the impact phase's 3 s (crushed solid
+    /// against it, or pressed on by its own weight).
     pub leave_m_s: Option<f32>,
 }
 
@@ -307,7 +308,8 @@ struct Track {
     impact_speed: Option<f32>,
     max_speed_after: f32,
     /// Speed away from what it hit, along the heading, on the first
-    /// coasting tick without contact after the impact, m/s.
+    /// coasting tick without contact after the impact that does not move
+    /// on towards it, m/s.
     leave_m_s: Option<f32>,
     last_v: Vec3,
 }
@@ -398,8 +400,8 @@ impl Scene {
                     None if contact => t.impact_speed = Some(t.last_v.length()),
                     Some(_) => {
                         t.max_speed_after = t.max_speed_after.max(speed);
-                        if !contact && t.leave_m_s.is_none() {
-                            t.leave_m_s = Some(-s.linvel.dot(t.heading));
+                        if t.leave_m_s.is_none() {
+                            t.leave_m_s = leaving_m_s(s.linvel, t.heading, contact);
                         }
                     }
                     None => {}
@@ -536,6 +538,15 @@ fn length_m(points: &[Vec3]) -> f32 {
             (lo.min(p.x), hi.max(p.x))
         });
     hi - lo
+}
+
+/// The speed of a car with velocity `v` and heading `heading` away from
+/// what it hit, m/s, if it has left it: no contact, and not moving on
+/// towards it (a contact that lapses while the car still moves on is
+/// chatter, not the car leaving).
+fn leaving_m_s(v: Vec3, heading: Vec3, contact: bool) -> Option<f32> {
+    let away = -v.dot(heading);
+    (!contact && away >= 0.0).then_some(away)
 }
 
 /// Angle between a body's up axis and the vertical, degrees (0 upright,
@@ -788,6 +799,18 @@ pub fn run_rollover_on(
 mod tests {
     use super::*;
     use glam::Quat;
+
+    #[test]
+    fn a_car_leaves_only_once_out_of_contact_and_moving_away() {
+        let heading = Vec3::X;
+        let back = Vec3::new(-3.0, 0.5, 0.0);
+        assert_eq!(leaving_m_s(back, heading, true), None);
+        assert_eq!(leaving_m_s(back, heading, false), Some(3.0));
+        // Contact lapsing while the car still creeps on: not a departure
+        // (the Cordo Super 500 at 200 km/h read -0.003 before).
+        assert_eq!(leaving_m_s(Vec3::X * 0.01, heading, false), None);
+        assert_eq!(leaving_m_s(Vec3::ZERO, heading, false), Some(0.0));
+    }
 
     #[test]
     fn tilt_is_roll_or_pitch_and_180_on_the_roof() {
