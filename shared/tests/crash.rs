@@ -311,6 +311,16 @@ fn the_car_rebounds_less_the_harder_it_hits() {
     );
 }
 
+/// The cars of the fleet whose restitution at `speed_kmh` is above `max`.
+fn rebounding_above(speed_kmh: f32, max: f32) -> Vec<String> {
+    cars_support::fleet()
+        .iter()
+        .map(|car| (car, restitution(car, speed_kmh)))
+        .filter(|&(_, e)| e > max)
+        .map(|(car, e)| format!("{}: {e:.3}", car.name))
+        .collect()
+}
+
 /// Published barrier and car-to-car tests rebound at about 0.1 of the
 /// closing speed at medium and high speed (Howard et al., SAE 931842;
 /// Monson & Germane, SAE 1999-01-0097, over NHTSA's crash tests: it falls as
@@ -321,16 +331,26 @@ fn the_car_rebounds_less_the_harder_it_hits() {
 #[test]
 #[ignore = "issue 7 (not met): restitution 0.18-0.36 at 56 km/h, real cars about 0.1"]
 fn a_56_kmh_crash_rebounds_as_little_as_a_real_cars() {
-    let mut misses = Vec::new();
-    for car in cars_support::fleet() {
-        let e = restitution(&car, 56.0);
-        if e > 0.2 {
-            misses.push(format!("{}: {e:.3}", car.name));
-        }
-    }
+    let misses = rebounding_above(56.0, 0.2);
     assert!(
         misses.is_empty(),
         "restitution at 56 km/h above 0.2: {misses:?}"
+    );
+}
+
+/// Low-speed collisions (velocity changes of 3-8 km/h) rebound at 0.2-0.4
+/// (Howard et al., SAE 931842, with factory bumpers): a knock is far from
+/// elastic, though it leaves no damage. Asks for at most 0.5 at 5 km/h on
+/// every car. Fails today: nothing in the model dissipates a knock
+/// (`restitution_at_5_kmh`): 0.72 (default car), 0.88 (Cordos), 0.91
+/// (Evos), 0.77 (Foxes).
+#[test]
+#[ignore = "issue 7 (not met): restitution 0.72-0.91 at 5 km/h, real cars 0.2-0.4"]
+fn a_5_kmh_knock_rebounds_as_little_as_a_real_cars() {
+    let misses = rebounding_above(5.0, 0.5);
+    assert!(
+        misses.is_empty(),
+        "restitution at 5 km/h above 0.5: {misses:?}"
     );
 }
 
