@@ -97,9 +97,15 @@ async fn slowloris_never_keeps_a_valid_client_out() {
         }
         // The valid client was not disturbed by the deadline.
         assert!(client.conn.close_reason().is_none());
+        // The reference is published at the end of each tick: a client can
+        // see its close before the tick that made it is published.
+        let mut refs = server.watch_reference();
+        let timeouts = |r: &crumple_server::Reference| r.closes.get(DisconnectReason::Timeout);
+        let _ =
+            tokio::time::timeout(Duration::from_secs(2), refs.wait_for(|r| timeouts(r) >= 4)).await;
         let r = server.reference();
         assert_eq!(r.clients, 1);
-        assert_eq!(r.closes.get(DisconnectReason::Timeout), 4, "{:?}", r.closes);
+        assert_eq!(timeouts(&r), 4, "{:?}", r.closes);
         server.shutdown().await;
     }
 }
