@@ -31,6 +31,7 @@
 use crumple_shared::mesh::RenderMesh;
 use std::sync::Arc;
 
+use crumple_shared::control::ShellSplit;
 use crumple_shared::rng::SplitMix64;
 use crumple_shared::scenario::{
     crash_model, run_crash, run_crash_of, run_rebound, CrashConfig, CrashReport, Rebound,
@@ -325,23 +326,18 @@ impl Curve {
     }
 }
 
-fn config(
-    speed_kmh: f32,
-    mass_kg: f32,
-    n: u32,
-    substeps: u32,
-    materials: &MaterialTable,
-) -> CrashConfig {
+/// The crash scene at `speed_kmh` of a car of `mass_kg` at `n` control
+/// points and `substeps`, with `base`'s materials and shell split.
+fn config(speed_kmh: f32, mass_kg: f32, n: u32, substeps: u32, base: &CrashConfig) -> CrashConfig {
     CrashConfig {
-        materials: materials.clone(),
         speed_kmh,
         mass_kg,
         control_points: n,
         sim: SimParams {
             substeps,
-            ..SimParams::default()
+            ..base.sim
         },
-        ..CrashConfig::default()
+        ..base.clone()
     }
 }
 
@@ -358,7 +354,7 @@ pub fn curve(
     curve_with(
         mesh,
         mass_kg,
-        &MaterialTable::default(),
+        &CrashConfig::default(),
         speeds,
         ns,
         substeps,
@@ -366,11 +362,11 @@ pub fn curve(
     )
 }
 
-/// [`curve`] with a material table.
+/// [`curve`] with `base`'s materials and shell split.
 pub fn curve_with(
     mesh: &RenderMesh,
     mass_kg: f32,
-    table: &MaterialTable,
+    base: &CrashConfig,
     speeds: &[f32],
     ns: &[u32],
     substeps: &[u32],
@@ -378,7 +374,7 @@ pub fn curve_with(
 ) -> Result<Curve, LabError> {
     let mut runs = Vec::with_capacity(speeds.len());
     for &v in speeds {
-        runs.push((v, run_crash(mesh, &config(v, mass_kg, 60, 4, table))?));
+        runs.push((v, run_crash(mesh, &config(v, mass_kg, 60, 4, base))?));
         tick();
     }
     let mut consistency = Vec::new();
@@ -389,7 +385,7 @@ pub fn curve_with(
         {
             return Ok(());
         }
-        let (report, t) = scene::run_timed(mesh, &config(56.0, mass_kg, n, s, table))?;
+        let (report, t) = scene::run_timed(mesh, &config(56.0, mass_kg, n, s, base))?;
         consistency.push(Run {
             speed_kmh: 56.0,
             n,
@@ -425,13 +421,13 @@ pub fn curve_with(
 pub fn rebounds(
     mesh: &RenderMesh,
     mass_kg: f32,
-    table: &MaterialTable,
+    base: &CrashConfig,
     speeds: &[f32],
     tick: &mut dyn FnMut(),
 ) -> Result<Vec<(f32, Rebound)>, LabError> {
     let mut out = Vec::with_capacity(speeds.len());
     for &v in speeds {
-        out.push((v, run_rebound(mesh, &config(v, mass_kg, 60, 4, table))?));
+        out.push((v, run_rebound(mesh, &config(v, mass_kg, 60, 4, base))?));
         tick();
     }
     Ok(out)
@@ -442,10 +438,10 @@ pub fn rebounds(
 pub fn relabeled_runs(
     mesh: &RenderMesh,
     mass_kg: f32,
-    table: &MaterialTable,
+    base: &CrashConfig,
     tick: &mut dyn FnMut(),
 ) -> Result<Vec<CrashReport>, LabError> {
-    let cfg = config(56.0, mass_kg, 60, 4, table);
+    let cfg = config(56.0, mass_kg, 60, 4, base);
     let model = crash_model(mesh, &cfg)?;
     let mut out = Vec::with_capacity(RELABEL_SEEDS.len());
     for seed in RELABEL_SEEDS {
@@ -461,7 +457,7 @@ pub fn relabeled_runs(
 pub fn lod_sweep(
     mesh: &RenderMesh,
     mass_kg: f32,
-    table: &MaterialTable,
+    base: &CrashConfig,
     curve: &Curve,
     ns: &[u32],
     tick: &mut dyn FnMut(),
@@ -474,7 +470,7 @@ pub fn lod_sweep(
             .find(|r| r.n == n && r.substeps == 4);
         let report = match done {
             Some(r) => r.report.clone(),
-            None => run_crash(mesh, &config(56.0, mass_kg, n, 4, table))?,
+            None => run_crash(mesh, &config(56.0, mass_kg, n, 4, base))?,
         };
         out.push((n, report));
         tick();
@@ -509,8 +505,9 @@ pub fn speeds(quick: bool) -> Vec<f32> {
     }
 }
 
-/// Runs the experiment and returns its summary.
-pub fn run(opts: &RunOptions) -> Result<Value, LabError> {
+/// Runs the experiment, the cars' shells split as `split` says, and
+/// returns its summary.
+pub fn run(opts: &RunOptions, split: ShellSplit) -> Result<Value, LabError> {
     output::ensure_dir(&opts.out)?;
     let cars = fleet::fleet(opts)?;
     let speeds = speeds(opts.quick);
@@ -525,20 +522,18 @@ pub fn run(opts: &RunOptions) -> Result<Value, LabError> {
     let pb = progress::bar((cars.len() * per_car) as u64, "crush");
     let mut curves: Vec<(&FleetCar, Curve)> = Vec::new();
     let mut sweeps = Vec::new();
-    let table = MaterialTable::default();
+    let base = CrashConfig {
+        split,
+        ..CrashConfig::default()
+    };
     for c in &cars {
         let (mesh, mass) = (&c.car.mesh, c.mass_kg);
-        let mut curve = curve_with(mesh, mass, &table, &speeds, ns, subs, &mut || pb.inc(1))?;
-        curve.relabeled = relabeled_runs(mesh, mass, &table, &mut || pb.inc(1))?;
-        curve.rebounds = rebounds(mesh, mass, &table, &speeds, &mut || pb.inc(1))?;
-        sweeps.push(lod_sweep(
-            mesh,
-            mass,
-            &table,
-            &curve,
-            sweep_ns,
-            &mut || pb.inc(1),
-        )?);
+        let mut curve = curve_with(mesh, mass, &base, &speeds, ns, subs, &mut || pb.inc(1))?;
+        curve.relabeled = relabeled_runs(mesh, mass, &base, &mut || pb.inc(1))?;
+        curve.rebounds = rebounds(mesh, mass, &base, &speeds, &mut || pb.inc(1))?;
+        sweeps.push(lod_sweep(mesh, mass, &base, &curve, sweep_ns, &mut || {
+            pb.inc(1)
+        })?);
         curves.push((c, curve));
     }
     pb.finish_and_clear();
@@ -681,6 +676,7 @@ pub fn run(opts: &RunOptions) -> Result<Value, LabError> {
         "cars": cars.len(),
         "speeds_kmh": speeds,
         "materials": serde_json::to_value(MaterialTable::default()).unwrap_or(Value::Null),
+        "split": serde_json::to_value(split).unwrap_or(Value::Null),
         "per_car": summaries,
         "cars_meeting_targets": curves.iter().filter(|(_, c)| c.meets_targets()).count(),
         "all_meet_targets": all_meet,

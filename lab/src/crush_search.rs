@@ -6,6 +6,7 @@
 //! target. The consistency targets (N, substeps) are `crush`'s, not run
 //! here.
 
+use crumple_shared::scenario::CrashConfig;
 use crumple_shared::solver::{Material, MaterialTable};
 use serde_json::{json, Value};
 
@@ -110,13 +111,16 @@ pub fn run(opts: &RunOptions) -> Result<Value, LabError> {
     let mut table = Csv::new(&header);
     let mut best: Option<(usize, Candidate)> = None;
     for cand in &grid {
-        let t = cand.table();
+        let base = CrashConfig {
+            materials: cand.table(),
+            ..CrashConfig::default()
+        };
         let mut curves = Vec::new();
         for c in &cars {
             curves.push(crush::curve_with(
                 &c.car.mesh,
                 c.mass_kg,
-                &t,
+                &base,
                 &speeds,
                 &[],
                 &[],

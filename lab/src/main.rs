@@ -11,6 +11,7 @@ use crumple_lab::{
     stability, tradeoff, LabError, RunOptions,
 };
 use crumple_shared::asset::{Axis, Overrides};
+use crumple_shared::control::ShellSplit;
 
 #[derive(Parser, Debug)]
 #[command(
@@ -53,6 +54,24 @@ struct Common {
     mass_kg: Option<f32>,
 }
 
+/// `--split`: how the shell's prisms are split (`ShellSplit`).
+#[derive(clap::ValueEnum, Clone, Copy, Debug)]
+enum Split {
+    /// The one split of the points' numbering.
+    ByNumbering,
+    /// All six splits, averaged.
+    Averaged,
+}
+
+impl Split {
+    fn shell(self) -> ShellSplit {
+        match self {
+            Self::ByNumbering => ShellSplit::ByNumbering,
+            Self::Averaged => ShellSplit::Averaged,
+        }
+    }
+}
+
 #[derive(Subcommand, Debug)]
 enum Experiment {
     /// Vertex error against cost, with the Pareto front.
@@ -62,7 +81,14 @@ enum Experiment {
     /// Tick cost against car count; skinning cost against vertex count.
     Scaling(Common),
     /// Residual crush against speed, Campbell fit, recommended materials.
-    Crush(Common),
+    Crush {
+        #[command(flatten)]
+        common: Common,
+        /// How the shell's prisms are split into tetrahedra: by the points'
+        /// numbering (the default) or all six splits averaged.
+        #[arg(long, value_enum, default_value = "by-numbering")]
+        split: Split,
+    },
     /// Downstream bits per client against cars and crash rate, with the
     /// naive baselines.
     Bandwidth(Common),
@@ -142,7 +168,12 @@ fn run(cli: Cli) -> Result<serde_json::Value, LabError> {
         Experiment::Tradeoff(c) => single(c, tradeoff::run),
         Experiment::Stability(c) => single(c, stability::run),
         Experiment::Scaling(c) => single(c, scaling::run),
-        Experiment::Crush(c) => single(c, crush::run),
+        Experiment::Crush { common, split } => {
+            let o = options(common);
+            let s = crush::run(&o, split.shell())?;
+            crumple_lab::output::write_summary(&o.out, &s)?;
+            Ok(s)
+        }
         Experiment::Bandwidth(c) => single(c, bandwidth::run_experiment),
         Experiment::Serverload(c) => single(c, serverload::run),
         Experiment::Scenes(c) => single(c, scenes::run),

@@ -10,6 +10,7 @@
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
+use crumple_shared::control::ShellSplit;
 use serde_json::{json, Value};
 
 use crate::output::{self, write_summary};
@@ -27,13 +28,16 @@ pub fn all(opts: &RunOptions) -> Result<Value, LabError> {
         Some(m) => m.clone(),
         None => car::reference_car_path()?,
     };
+    fn crush_default(o: &RunOptions) -> Result<Value, LabError> {
+        crush::run(o, ShellSplit::default())
+    }
     fn lod_default(o: &RunOptions) -> Result<Value, LabError> {
         lod::run(o, &lod::DEFAULT_BUDGETS_MM)
     }
     let jobs: [(&str, Option<PathBuf>, Experiment); 10] = [
         ("tradeoff", None, tradeoff::run),
         ("stability", None, stability::run),
-        ("crush", None, crush::run),
+        ("crush", None, crush_default),
         ("scenes", None, scenes::run),
         ("lod", None, lod_default),
         ("bandwidth", None, bandwidth::run_experiment),

@@ -13,6 +13,7 @@ use std::hint::black_box;
 use std::sync::Arc;
 
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
+use crumple_shared::control::ShellSplit;
 use crumple_shared::mesh::default_car;
 use crumple_shared::world::{CarId, CarModel, Obstacle, Spawn, World, WorldParams};
 use glam::Vec3;
@@ -46,18 +47,26 @@ fn world_before_impact(model: &Arc<CarModel>) -> (World, CarId) {
 fn bench_world(c: &mut Criterion) {
     let model = Arc::new(CarModel::new(&default_car(), 60, 1270.0).unwrap());
     let mut g = c.benchmark_group("world_tick");
-    g.bench_function("crashing_car_n60_xpbd4_x6_ticks", |b| {
-        b.iter_batched(
-            || world_before_impact(&model),
-            |(mut w, _)| {
-                for _ in 0..IMPACT_TICKS {
-                    black_box(w.step(&[]));
-                }
-                w
-            },
-            BatchSize::SmallInput,
-        )
-    });
+    // The same car with every split of its shell's prisms averaged
+    // (`ShellSplit::Averaged`, four times the elements).
+    let averaged = Arc::new(model.resplit(ShellSplit::Averaged).unwrap());
+    for (name, m) in [
+        ("crashing_car_n60_xpbd4_x6_ticks", &model),
+        ("crashing_car_n60_averaged_xpbd4_x6_ticks", &averaged),
+    ] {
+        g.bench_function(name, |b| {
+            b.iter_batched(
+                || world_before_impact(m),
+                |(mut w, _)| {
+                    for _ in 0..IMPACT_TICKS {
+                        black_box(w.step(&[]));
+                    }
+                    w
+                },
+                BatchSize::SmallInput,
+            )
+        });
+    }
     let (mut asleep, car) = world_before_impact(&model);
     for _ in 0..2000 {
         asleep.step(&[]);

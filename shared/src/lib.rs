@@ -34,7 +34,11 @@
 //! let car = CarAsset::embedded();
 //! let control = ControlMesh::build(
 //!     &car.mesh.positions,
-//!     &ControlParams { points: car.control_points, total_mass_kg: car.mass_kg },
+//!     &ControlParams {
+//!         points: car.control_points,
+//!         total_mass_kg: car.mass_kg,
+//!         ..ControlParams::default()
+//!     },
 //! )?;
 //! assert_eq!(control.len(), 60);
 //!

@@ -17,6 +17,7 @@ use std::sync::Arc;
 use glam::Vec3;
 use serde::{Deserialize, Serialize};
 
+use crate::control::ShellSplit;
 use crate::digest::Digest;
 use crate::mesh::RenderMesh;
 use crate::quant::QDisp;
@@ -58,6 +59,9 @@ pub struct CrashConfig {
     pub gap_m: f32,
     /// The car's materials (steel body, plastic bumper by default).
     pub materials: MaterialTable,
+    /// How the car's shell is split into tetrahedra.
+    #[serde(default)]
+    pub split: ShellSplit,
 }
 
 impl Default for CrashConfig {
@@ -70,6 +74,7 @@ impl Default for CrashConfig {
             barrier: Barrier::Wall,
             gap_m: 0.5,
             materials: MaterialTable::default(),
+            split: ShellSplit::default(),
         }
     }
 }
@@ -143,6 +148,9 @@ const CLAMP_TOL_M: f32 = 0.001;
 /// The car model of a crash scene (control mesh and the scene's materials).
 pub fn crash_model(mesh: &RenderMesh, cfg: &CrashConfig) -> Result<Arc<CarModel>, WorldError> {
     let mut model = CarModel::new(mesh, cfg.control_points, cfg.mass_kg)?;
+    if cfg.split != model.control.split {
+        model = model.resplit(cfg.split)?;
+    }
     model.table = cfg.materials.clone();
     Ok(Arc::new(model))
 }

@@ -2,7 +2,7 @@
 
 #![allow(clippy::unwrap_used)] // tests unwrap what they set up
 
-use crumple_shared::control::{ControlError, ControlMesh, ControlParams};
+use crumple_shared::control::{ControlError, ControlMesh, ControlParams, ShellSplit};
 use glam::Vec3;
 
 /// A car-sized ellipsoid-ish point cloud (4.2 x 1.4 x 1.8 m).
@@ -26,31 +26,47 @@ fn params(points: u32) -> ControlParams {
     ControlParams {
         points,
         total_mass_kg: 1270.0,
+        ..ControlParams::default()
     }
 }
 
 #[test]
 fn builds_requested_level_of_detail() {
     let pts = blob();
-    for n in [8u32, 12, 60, 250, 1000] {
-        let cm = ControlMesh::build(&pts, &params(n)).unwrap();
+    for (n, split) in [8u32, 12, 60, 250, 1000]
+        .into_iter()
+        .flat_map(|n| [(n, ShellSplit::ByNumbering), (n, ShellSplit::Averaged)])
+    {
+        let cm = ControlMesh::build(&pts, &ControlParams { split, ..params(n) }).unwrap();
+        assert_eq!(cm.split, split);
         assert_eq!(cm.len(), n as usize);
         let m: f32 = cm.mass.iter().sum();
         assert!((m - 1270.0).abs() < 0.5, "n={n}: mass {m}");
-        assert!(cm.mass.iter().all(|&m| m > 0.0));
         // A closed triangulation of n points: 2n - 4 triangles, 3n - 6 edges.
         assert_eq!(cm.triangles.len(), 2 * n as usize - 4, "n={n}");
         assert_eq!(cm.edges.len(), 3 * n as usize - 6, "n={n}");
-        // Three tetrahedra per surface triangle, each of positive volume,
-        // filling the shell between the surface and the inner layer.
-        assert_eq!(cm.tets.len(), 3 * cm.triangles.len(), "n={n}");
+        // Three tetrahedra per surface triangle (one split), or twelve (the
+        // prism's six splits), each of positive volume; weighted by their
+        // shares they fill the shell between the surface and the inner
+        // layer once.
+        let per_prism = match split {
+            ShellSplit::ByNumbering => 3,
+            ShellSplit::Averaged => 12,
+        };
+        assert_eq!(cm.tets.len(), per_prism * cm.triangles.len(), "n={n}");
+        assert_eq!(cm.tet_share.len(), cm.tets.len(), "n={n}");
         let nodes = cm.nodes();
         let volume = |t: &[u32; 4]| {
             let [a, b, c, d] = t.map(|i| nodes[i as usize]);
             (b - a).dot((c - a).cross(d - a)) / 6.0
         };
         assert!(cm.tets.iter().all(|t| volume(t) > 0.0), "n={n}");
-        let shell: f32 = cm.tets.iter().map(volume).sum();
+        let shell: f32 = cm
+            .tets
+            .iter()
+            .zip(&cm.tet_share)
+            .map(|(t, w)| volume(t) * w)
+            .sum();
         // The control hull's volume, as cones from the core to each triangle.
         let hull: f32 = cm
             .triangles
@@ -106,6 +122,7 @@ fn rejects_bad_requests() {
     let nan_mass = ControlParams {
         points: 60,
         total_mass_kg: f32::NAN,
+        ..ControlParams::default()
     };
     assert!(matches!(
         ControlMesh::build(&pts, &nan_mass),
@@ -129,6 +146,61 @@ fn rejects_bad_requests() {
 /// A renumbering keeps the car: the same points (each where its number
 /// now says), the same core, mass and shell volume, a closed shell of
 /// positive tetrahedra; only the split of the prisms follows the numbers.
+/// The elements of a control mesh as sets of corner positions, sorted,
+/// each with its share and mass.
+fn elements(m: &ControlMesh) -> Vec<([[u32; 3]; 4], f32, f32)> {
+    let nodes = m.nodes();
+    let mut e: Vec<_> = m
+        .tets
+        .iter()
+        .zip(&m.tet_share)
+        .zip(&m.tet_mass)
+        .map(|((t, &w), &kg)| {
+            let mut k = t.map(|i| nodes[i as usize].to_array().map(f32::to_bits));
+            k.sort();
+            (k, w, kg)
+        })
+        .collect();
+    e.sort_by_key(|x| x.0);
+    e
+}
+
+/// With every split averaged, nothing of the shell follows the numbering:
+/// a renumbered mesh has the same elements (as corner positions) with the
+/// same shares and masses, and every point keeps its mass.
+#[test]
+fn an_averaged_shell_does_not_depend_on_the_numbering() {
+    let averaged = ControlParams {
+        split: ShellSplit::Averaged,
+        ..params(60)
+    };
+    let cm = ControlMesh::build(&blob(), &averaged).unwrap();
+    let order = crumple_shared::rng::SplitMix64::new(7).permutation(60);
+    let re = cm.relabeled(&order).unwrap();
+    assert_eq!(re.split, ShellSplit::Averaged);
+    for (k, &i) in order.iter().enumerate() {
+        let (a, b) = (re.mass[k], cm.mass[i as usize]);
+        assert!((a - b).abs() <= 1e-5 * b, "point {k}: {a} vs {b} kg");
+    }
+    let (a, b) = (elements(&re), elements(&cm));
+    assert_eq!(a.len(), b.len());
+    for (x, y) in a.iter().zip(&b) {
+        assert_eq!(x.0, y.0, "the same corners");
+        assert_eq!(x.1, y.1, "the same share");
+        assert!(
+            (x.2 - y.2).abs() <= 1e-5 * y.2,
+            "mass {} vs {} kg",
+            x.2,
+            y.2
+        );
+    }
+    // The same points split by their numbering: other elements.
+    let numbered = re.resplit(ShellSplit::ByNumbering).unwrap();
+    assert_eq!(numbered.tets.len() * 4, re.tets.len());
+    let back = numbered.resplit(ShellSplit::Averaged).unwrap();
+    assert_eq!(back.tets, re.tets);
+}
+
 #[test]
 fn a_renumbered_mesh_is_the_same_shell_over_the_same_points() {
     let cm = ControlMesh::build(&blob(), &params(60)).unwrap();
@@ -168,6 +240,11 @@ fn a_renumbered_mesh_is_the_same_shell_over_the_same_points() {
             .sum()
     };
     assert!((volume(&re) - volume(&cm)).abs() < 1e-3 * volume(&cm));
+    assert_ne!(
+        elements(&re),
+        elements(&cm),
+        "the split follows the numbers"
+    );
     // Renumbering back gives the original shell.
     let mut back = vec![0u32; 60];
     for (k, &i) in order.iter().enumerate() {

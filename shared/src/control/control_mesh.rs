@@ -4,7 +4,8 @@ use glam::Vec3;
 use serde::{Deserialize, Serialize};
 
 use super::error::ControlError;
-use super::{centroid, reduce, tetra, topology, MAX_CONTROL_POINTS, MIN_CONTROL_POINTS};
+use super::tetra::{self, ShellSplit};
+use super::{centroid, reduce, topology, MAX_CONTROL_POINTS, MIN_CONTROL_POINTS};
 
 /// How to build a control mesh.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -13,6 +14,9 @@ pub struct ControlParams {
     pub points: u32,
     /// The car's total mass in kg, distributed over the control points.
     pub total_mass_kg: f32,
+    /// How the shell's prisms are split into tetrahedra.
+    #[serde(default)]
+    pub split: ShellSplit,
 }
 
 impl Default for ControlParams {
@@ -20,6 +24,7 @@ impl Default for ControlParams {
         Self {
             points: super::DEFAULT_CONTROL_POINTS,
             total_mass_kg: 1270.0,
+            split: ShellSplit::default(),
         }
     }
 }
@@ -45,12 +50,17 @@ pub struct ControlMesh {
     /// The prism each tetrahedron splits: the index of its surface triangle
     /// in [`ControlMesh::triangles`] (a prism's elements are consecutive).
     pub tet_prism: Vec<u32>,
+    /// The share of its prism each tetrahedron stands for (1 for one split;
+    /// see [`ShellSplit`]).
+    pub tet_share: Vec<f32>,
     /// Surface triangles over the control points (outward winding).
     pub triangles: Vec<[u32; 3]>,
     /// Unique surface edges `(a, b)` with `a < b`, ascending.
     pub edges: Vec<[u32; 2]>,
     /// Surface area of the triangulated control hull in m².
     pub area: f32,
+    /// How the prisms are split into the tetrahedra.
+    pub split: ShellSplit,
 }
 
 impl ControlMesh {
@@ -74,7 +84,7 @@ impl ControlMesh {
         let core = centroid::hull_centroid(&hull_pts, &hull_tris)
             .ok_or_else(|| ControlError::Hull("zero volume".into()))?;
         let rest = reduce::select_points(&hull_pts, &hull_tris, core, params.points as usize);
-        Self::shell(rest, core, params.total_mass_kg)
+        Self::shell(rest, core, params.total_mass_kg, params.split)
     }
 
     /// The same control points numbered in another order: point `k` of the
@@ -97,18 +107,37 @@ impl ControlMesh {
             return Err(ControlError::Order { points: n });
         }
         let rest = order.iter().map(|&i| self.rest[i as usize]).collect();
-        Self::shell(rest, self.core, self.mass.iter().sum())
+        Self::shell(rest, self.core, self.mass.iter().sum(), self.split)
+    }
+
+    /// The same control points with the prisms split as `split` says (the
+    /// same core and total mass).
+    pub fn resplit(&self, split: ShellSplit) -> Result<Self, ControlError> {
+        Self::shell(self.rest.clone(), self.core, self.mass.iter().sum(), split)
     }
 
     /// The mesh over chosen control points: triangles, the inner layer, the
     /// tetrahedra and the masses.
-    fn shell(rest: Vec<Vec3>, core: Vec3, total_mass_kg: f32) -> Result<Self, ControlError> {
+    fn shell(
+        rest: Vec<Vec3>,
+        core: Vec3,
+        total_mass_kg: f32,
+        split: ShellSplit,
+    ) -> Result<Self, ControlError> {
         let triangles = topology::triangulate(&rest, core)?;
         let edges = topology::edges(&triangles, &rest);
         let inner = tetra::inner_layer(&rest, core);
         let nodes: Vec<Vec3> = rest.iter().chain(&inner).copied().collect();
-        let (tets, tet_prism) = tetra::tetrahedra(&triangles, rest.len() as u32, &nodes);
-        let (mass, tet_mass) = tetra::masses(&tets, &tet_prism, &triangles, &nodes, total_mass_kg);
+        let (tets, tet_prism, tet_share) =
+            tetra::tetrahedra(&triangles, rest.len() as u32, &nodes, split);
+        let (mass, tet_mass) = tetra::masses(
+            &tets,
+            &tet_prism,
+            &tet_share,
+            &triangles,
+            &nodes,
+            total_mass_kg,
+        );
         let area = triangles
             .iter()
             .map(|t| {
@@ -124,9 +153,11 @@ impl ControlMesh {
             tets,
             tet_mass,
             tet_prism,
+            tet_share,
             triangles,
             edges,
             area,
+            split,
         })
     }
 

@@ -18,7 +18,7 @@ mod topology;
 
 pub use control_mesh::{ControlMesh, ControlParams};
 pub use error::ControlError;
-pub use tetra::INNER_LAYER_SCALE;
+pub use tetra::{ShellSplit, INNER_LAYER_SCALE};
 
 /// Fewest control points a control mesh may have.
 pub const MIN_CONTROL_POINTS: u32 = 8;

@@ -96,14 +96,16 @@ impl Deformable {
             .iter()
             .zip(&cm.tet_mass)
             .zip(&cm.tet_prism)
-            .filter_map(|((nodes, &mass), &prism)| {
+            .zip(&cm.tet_share)
+            .filter_map(|(((nodes, &mass), &prism), &share)| {
                 let corners: Vec<&Material> = nodes
                     .iter()
                     .filter(|&&i| (i as usize) < n)
                     .map(|&i| table.get(materials[i as usize]))
                     .collect();
                 let x = nodes.map(|i| pos[i as usize]);
-                Tet::new(*nodes, x, mass, &Material::mean(&corners)).map(|t| (t, prism))
+                Tet::new(*nodes, x, mass, &Material::mean(&corners))
+                    .map(|t| (Tet { share, ..t }, prism))
             })
             .unzip();
         let omega_max = tets

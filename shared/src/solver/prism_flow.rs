@@ -65,7 +65,7 @@ pub(super) fn flow_prisms(
             if !t.broken {
                 // Six times the volume of the current (plastic) rest shape,
                 // on which the elastic strain is measured.
-                let v = t.rest.determinant();
+                let v = t.rest.determinant() * t.share;
                 strain_sum += v * e;
                 limit_sum += v * t.limit();
             }

@@ -47,6 +47,9 @@ pub struct Tet {
     pub plastic_strain: f32,
     /// Whether it has broken (it then exerts nothing).
     pub broken: bool,
+    /// The share of its prism it stands for (its weight in the prism's
+    /// mean strain; its mass already carries it).
+    pub share: f32,
 }
 
 /// `x > min`, false for NaN.
@@ -114,6 +117,7 @@ impl Tet {
             break_strain: m.break_strain,
             plastic_strain: 0.0,
             broken: false,
+            share: 1.0,
         })
     }
 

@@ -13,7 +13,7 @@ use glam::Vec3;
 use super::contact::ContactSample;
 use super::WorldError;
 use crate::asset::ZoneSet;
-use crate::control::{ControlMesh, ControlParams};
+use crate::control::{ControlMesh, ControlParams, ShellSplit};
 use crate::digest::Digest;
 use crate::mesh::{default_car, MeshParts, RenderMesh};
 use crate::solver::{MaterialId, MaterialTable};
@@ -108,6 +108,7 @@ impl CarModel {
             &ControlParams {
                 points,
                 total_mass_kg: mass_kg,
+                ..ControlParams::default()
             },
         )?;
         let bounds = mesh.bounds();
@@ -134,6 +135,17 @@ impl CarModel {
         Ok(Self {
             contact_samples: ContactSample::of(&control),
             materials: order.iter().map(|&i| self.materials[i as usize]).collect(),
+            control,
+            ..self.clone()
+        })
+    }
+
+    /// The same car with its shell's prisms split as `split` says
+    /// ([`ControlMesh::resplit`]; the same points and materials).
+    pub fn resplit(&self, split: ShellSplit) -> Result<Self, WorldError> {
+        let control = self.control.resplit(split)?;
+        Ok(Self {
+            contact_samples: ContactSample::of(&control),
             control,
             ..self.clone()
         })
