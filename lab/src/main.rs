@@ -98,7 +98,13 @@ enum Experiment {
     /// Tuning aid: a grid of material tables, each on every car.
     CrushSearch(Common),
     /// The paper's other scenes (car-car, wall slide, rollover) on every car.
-    Scenes(Common),
+    Scenes {
+        #[command(flatten)]
+        common: Common,
+        /// How the shell's prisms are split into tetrahedra.
+        #[arg(long, value_enum, default_value = "by-numbering")]
+        split: Split,
+    },
     /// Per car and error budget, the cheapest control points and substeps.
     Lod {
         #[command(flatten)]
@@ -158,45 +164,32 @@ fn options(c: &Common) -> RunOptions {
 }
 
 fn run(cli: Cli) -> Result<serde_json::Value, LabError> {
-    let single = |c: &Common, f: fn(&RunOptions) -> Result<serde_json::Value, LabError>| {
+    let single = |c: &Common, f: &dyn Fn(&RunOptions) -> Result<serde_json::Value, LabError>| {
         let o = options(c);
         let s = f(&o)?;
         crumple_lab::output::write_summary(&o.out, &s)?;
         Ok(s)
     };
     match &cli.experiment {
-        Experiment::Tradeoff(c) => single(c, tradeoff::run),
-        Experiment::Stability(c) => single(c, stability::run),
-        Experiment::Scaling(c) => single(c, scaling::run),
-        Experiment::Crush { common, split } => {
-            let o = options(common);
-            let s = crush::run(&o, split.shell())?;
-            crumple_lab::output::write_summary(&o.out, &s)?;
-            Ok(s)
-        }
-        Experiment::Bandwidth(c) => single(c, bandwidth::run_experiment),
-        Experiment::Serverload(c) => single(c, serverload::run),
-        Experiment::Scenes(c) => single(c, scenes::run),
-        Experiment::CrushSearch(c) => single(c, crush_search::run),
-        Experiment::Lod { common, budget_mm } => {
-            let o = options(common);
-            let s = lod::run(&o, budget_mm)?;
-            crumple_lab::output::write_summary(&o.out, &s)?;
-            Ok(s)
-        }
+        Experiment::Tradeoff(c) => single(c, &tradeoff::run),
+        Experiment::Stability(c) => single(c, &stability::run),
+        Experiment::Scaling(c) => single(c, &scaling::run),
+        Experiment::Crush { common, split } => single(common, &|o| crush::run(o, split.shell())),
+        Experiment::Bandwidth(c) => single(c, &bandwidth::run_experiment),
+        Experiment::Serverload(c) => single(c, &serverload::run),
+        Experiment::Scenes { common, split } => single(common, &|o| scenes::run(o, split.shell())),
+        Experiment::CrushSearch(c) => single(c, &crush_search::run),
+        Experiment::Lod { common, budget_mm } => single(common, &|o| lod::run(o, budget_mm)),
         Experiment::Export {
             common,
             speed_kmh,
             heat_max_m,
         } => {
-            let o = options(common);
             let e = export::ExportOptions {
                 speed_kmh: *speed_kmh,
                 heat_max_m: *heat_max_m,
             };
-            let s = export::run(&o, &e)?;
-            crumple_lab::output::write_summary(&o.out, &s)?;
-            Ok(s)
+            single(common, &|o| export::run(o, &e))
         }
         Experiment::All(c) => report::all(&options(c)),
         Experiment::Report { out } => report::write(out),

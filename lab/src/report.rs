@@ -31,6 +31,9 @@ pub fn all(opts: &RunOptions) -> Result<Value, LabError> {
     fn crush_default(o: &RunOptions) -> Result<Value, LabError> {
         crush::run(o, ShellSplit::default())
     }
+    fn scenes_default(o: &RunOptions) -> Result<Value, LabError> {
+        scenes::run(o, ShellSplit::default())
+    }
     fn lod_default(o: &RunOptions) -> Result<Value, LabError> {
         lod::run(o, &lod::DEFAULT_BUDGETS_MM)
     }
@@ -38,7 +41,7 @@ pub fn all(opts: &RunOptions) -> Result<Value, LabError> {
         ("tradeoff", None, tradeoff::run),
         ("stability", None, stability::run),
         ("crush", None, crush_default),
-        ("scenes", None, scenes::run),
+        ("scenes", None, scenes_default),
         ("lod", None, lod_default),
         ("bandwidth", None, bandwidth::run_experiment),
         ("serverload", None, serverload::run),

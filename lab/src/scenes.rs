@@ -16,6 +16,7 @@
 //! The scenes are `crumple_shared::scenario::{run_car_car, run_wall_slide,
 //! run_rollover}`, at each car's own mass, N = 60, the default solver.
 
+use crumple_shared::control::ShellSplit;
 use crumple_shared::scenario::{
     run_car_car, run_rollover, run_wall_slide, CarCarReport, CrashConfig, Dolly, RolloverReport,
     SlideReport,
@@ -119,15 +120,17 @@ impl CarScenes {
     }
 }
 
-/// Runs the three scenes on one car.
+/// Runs the three scenes on one car, its shell split as `split` says.
 pub fn car_scenes(
     name: &str,
     mesh: &crumple_shared::mesh::RenderMesh,
     mass_kg: f32,
+    split: ShellSplit,
 ) -> Result<CarScenes, LabError> {
     let cfg = |v: f32| CrashConfig {
         speed_kmh: v,
         mass_kg,
+        split,
         ..CrashConfig::default()
     };
     Ok(CarScenes {
@@ -139,14 +142,15 @@ pub fn car_scenes(
     })
 }
 
-/// Runs the experiment and returns its summary.
-pub fn run(opts: &RunOptions) -> Result<Value, LabError> {
+/// Runs the experiment, the cars' shells split as `split` says, and
+/// returns its summary.
+pub fn run(opts: &RunOptions, split: ShellSplit) -> Result<Value, LabError> {
     output::ensure_dir(&opts.out)?;
     let cars = fleet::fleet(opts)?;
     let pb = progress::bar(cars.len() as u64, "scenes");
     let mut results = Vec::new();
     for c in &cars {
-        results.push(car_scenes(&c.car.name, &c.car.mesh, c.mass_kg)?);
+        results.push(car_scenes(&c.car.name, &c.car.mesh, c.mass_kg, split)?);
         pb.inc(1);
     }
     pb.finish_and_clear();
@@ -200,6 +204,7 @@ pub fn run(opts: &RunOptions) -> Result<Value, LabError> {
         "experiment": "scenes",
         "mesh": cars.first().map(|c| c.car.name.clone()),
         "quick": opts.quick,
+        "split": serde_json::to_value(split).unwrap_or(Value::Null),
         "cars": results.len(),
         "targets": {
             "car_car_to_wall_crush_ratio": CAR_CAR_RATIO,
