@@ -37,6 +37,7 @@ use crumple_shared::scenario::{
     crash_model, run_crash, run_crash_of, run_rebound, CrashConfig, CrashReport, Rebound,
 };
 use crumple_shared::solver::{MaterialTable, SimParams};
+use crumple_shared::world::WorldError;
 use serde_json::{json, Value};
 
 use crate::chart::{self, Axes, Plot, Series, Style};
@@ -372,11 +373,7 @@ pub fn curve_with(
     substeps: &[u32],
     tick: &mut dyn FnMut(),
 ) -> Result<Curve, LabError> {
-    let mut runs = Vec::with_capacity(speeds.len());
-    for &v in speeds {
-        runs.push((v, run_crash(mesh, &config(v, mass_kg, 60, 4, base))?));
-        tick();
-    }
+    let runs = per_speed(mesh, mass_kg, base, speeds, tick, run_crash)?;
     let mut consistency = Vec::new();
     let mut add = |n: u32, s: u32, consistency: &mut Vec<Run>| -> Result<(), LabError> {
         if consistency
@@ -425,9 +422,22 @@ pub fn rebounds(
     speeds: &[f32],
     tick: &mut dyn FnMut(),
 ) -> Result<Vec<(f32, Rebound)>, LabError> {
+    per_speed(mesh, mass_kg, base, speeds, tick, run_rebound)
+}
+
+/// `scene` at every speed of `speeds` (N = 60, 4 substeps), `tick` after
+/// each.
+fn per_speed<T>(
+    mesh: &RenderMesh,
+    mass_kg: f32,
+    base: &CrashConfig,
+    speeds: &[f32],
+    tick: &mut dyn FnMut(),
+    scene: fn(&RenderMesh, &CrashConfig) -> Result<T, WorldError>,
+) -> Result<Vec<(f32, T)>, LabError> {
     let mut out = Vec::with_capacity(speeds.len());
     for &v in speeds {
-        out.push((v, run_rebound(mesh, &config(v, mass_kg, 60, 4, base))?));
+        out.push((v, scene(mesh, &config(v, mass_kg, 60, 4, base))?));
         tick();
     }
     Ok(out)

@@ -311,14 +311,19 @@ fn the_car_rebounds_less_the_harder_it_hits() {
     );
 }
 
-/// The cars of the fleet whose restitution at `speed_kmh` is above `max`.
-fn rebounding_above(speed_kmh: f32, max: f32) -> Vec<String> {
-    cars_support::fleet()
+/// Asserts that every car of the fleet leaves the wall at `speed_kmh` at
+/// most `max` of its impact speed, naming those that do not.
+fn assert_rebounds_at_most(speed_kmh: f32, max: f32) {
+    let misses: Vec<String> = cars_support::fleet()
         .iter()
         .map(|car| (car, restitution(car, speed_kmh)))
         .filter(|&(_, e)| e > max)
         .map(|(car, e)| format!("{}: {e:.3}", car.name))
-        .collect()
+        .collect();
+    assert!(
+        misses.is_empty(),
+        "restitution at {speed_kmh} km/h above {max}: {misses:?}"
+    );
 }
 
 /// Published barrier and car-to-car tests rebound at about 0.1 of the
@@ -331,11 +336,7 @@ fn rebounding_above(speed_kmh: f32, max: f32) -> Vec<String> {
 #[test]
 #[ignore = "issue 7 (not met): restitution 0.18-0.36 at 56 km/h, real cars about 0.1"]
 fn a_56_kmh_crash_rebounds_as_little_as_a_real_cars() {
-    let misses = rebounding_above(56.0, 0.2);
-    assert!(
-        misses.is_empty(),
-        "restitution at 56 km/h above 0.2: {misses:?}"
-    );
+    assert_rebounds_at_most(56.0, 0.2);
 }
 
 /// Low-speed collisions (velocity changes of 3-8 km/h) rebound at 0.2-0.4
@@ -347,11 +348,7 @@ fn a_56_kmh_crash_rebounds_as_little_as_a_real_cars() {
 #[test]
 #[ignore = "issue 7 (not met): restitution 0.72-0.91 at 5 km/h, real cars 0.2-0.4"]
 fn a_5_kmh_knock_rebounds_as_little_as_a_real_cars() {
-    let misses = rebounding_above(5.0, 0.5);
-    assert!(
-        misses.is_empty(),
-        "restitution at 5 km/h above 0.5: {misses:?}"
-    );
+    assert_rebounds_at_most(5.0, 0.5);
 }
 
 #[test]
