@@ -239,7 +239,17 @@ impl Tet {
 
     /// The rest of [`Tet::flow`] once the strain norm `norm` of the current
     /// edge vectors `ds` is known to pass the elastic limit `limit`.
+    /// Nothing flows while the element is inverted (`det F <= 0`): the
+    /// metric `D_sᵀD_s` of an inverted shape is that of its mirror image, so
+    /// flowing towards it made the mirror image the rest shape, and the
+    /// hydrostatic constraint then drove the element through itself with
+    /// `det F − 1 = −2`: in `random_crashes`, with a Lamé ratio of 0.25, two
+    /// 300 km/h scenes of 1,000 left with 5 % and 34 % more energy than they
+    /// came in with.
     pub(super) fn yield_to(&mut self, ds: Mat3, norm: f32, limit: f32) {
+        if !above((ds * self.rest_inv).determinant(), 0.0) {
+            return;
+        }
         let phi = 1.0 - limit / norm;
         let g_rest = self.rest.transpose() * self.rest;
         let g_now = ds.transpose() * ds;
@@ -302,6 +312,21 @@ mod tests {
         // The new rest shape is shorter along x than the original.
         let len = (t.rest * Vec3::X).length();
         assert!(len < 1.0 && len > 0.5, "rest edge {len}");
+    }
+
+    #[test]
+    fn an_inverted_element_does_not_flow_into_its_mirror_image() {
+        let mut t = Tet::new([0, 1, 2, 3], unit(), 1.0, &Material::STEEL).unwrap();
+        let before = t.rest;
+        // The apex pushed through the base: as strained as a flow needs, but
+        // inside out.
+        let inverted = [Vec3::ZERO, Vec3::X, Vec3::Y, -Vec3::Z * 0.5];
+        t.flow(&inverted);
+        assert_eq!(t.rest, before);
+        assert_eq!(t.plastic_strain, 0.0);
+        // The same strain the right way out flows.
+        t.flow(&[Vec3::ZERO, Vec3::X, Vec3::Y, Vec3::Z * 0.5]);
+        assert!(t.plastic_strain > 0.0);
     }
 
     #[test]
