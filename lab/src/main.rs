@@ -64,10 +64,12 @@ enum Split {
 }
 
 impl Split {
-    fn shell(self) -> ShellSplit {
-        match self {
-            Self::ByNumbering => ShellSplit::ByNumbering,
-            Self::Averaged => ShellSplit::Averaged,
+    /// The split `--split` names, or the core's default without it.
+    fn shell(split: Option<Self>) -> ShellSplit {
+        match split {
+            None => ShellSplit::default(),
+            Some(Self::ByNumbering) => ShellSplit::ByNumbering,
+            Some(Self::Averaged) => ShellSplit::Averaged,
         }
     }
 }
@@ -85,9 +87,10 @@ enum Experiment {
         #[command(flatten)]
         common: Common,
         /// How the shell's prisms are split into tetrahedra: by the points'
-        /// numbering (the default) or all six splits averaged.
-        #[arg(long, value_enum, default_value = "by-numbering")]
-        split: Split,
+        /// numbering or all six splits averaged (default: the core's
+        /// `ShellSplit::default()`, what the server runs).
+        #[arg(long, value_enum)]
+        split: Option<Split>,
     },
     /// Downstream bits per client against cars and crash rate, with the
     /// naive baselines.
@@ -101,9 +104,10 @@ enum Experiment {
     Scenes {
         #[command(flatten)]
         common: Common,
-        /// How the shell's prisms are split into tetrahedra.
-        #[arg(long, value_enum, default_value = "by-numbering")]
-        split: Split,
+        /// How the shell's prisms are split into tetrahedra (default: the
+        /// core's, as for `crush`).
+        #[arg(long, value_enum)]
+        split: Option<Split>,
     },
     /// Per car and error budget, the cheapest control points and substeps.
     Lod {
@@ -174,10 +178,14 @@ fn run(cli: Cli) -> Result<serde_json::Value, LabError> {
         Experiment::Tradeoff(c) => single(c, &tradeoff::run),
         Experiment::Stability(c) => single(c, &stability::run),
         Experiment::Scaling(c) => single(c, &scaling::run),
-        Experiment::Crush { common, split } => single(common, &|o| crush::run(o, split.shell())),
+        Experiment::Crush { common, split } => {
+            single(common, &|o| crush::run(o, Split::shell(*split)))
+        }
         Experiment::Bandwidth(c) => single(c, &bandwidth::run_experiment),
         Experiment::Serverload(c) => single(c, &serverload::run),
-        Experiment::Scenes { common, split } => single(common, &|o| scenes::run(o, split.shell())),
+        Experiment::Scenes { common, split } => {
+            single(common, &|o| scenes::run(o, Split::shell(*split)))
+        }
         Experiment::CrushSearch(c) => single(c, &crush_search::run),
         Experiment::Lod { common, budget_mm } => single(common, &|o| lod::run(o, budget_mm)),
         Experiment::Export {
