@@ -209,6 +209,20 @@ impl Curve {
         self.deviation_from_base(self.relabeled.iter(), |r| r.residual_crush_m)
     }
 
+    /// `fig` at 56 km/h at every N of [`LOD_NS`] (4 substeps), rounded to
+    /// `digits` (`None` where a run is missing).
+    fn by_n(&self, fig: impl Fn(&CrashReport) -> f32, digits: i32) -> Vec<Option<Value>> {
+        LOD_NS
+            .iter()
+            .map(|&n| {
+                self.consistency
+                    .iter()
+                    .find(|r| r.n == n && r.substeps == 4)
+                    .map(|r| round(f64::from(fig(&r.report)), digits))
+            })
+            .collect()
+    }
+
     /// Peak-deceleration spread over the renumberings (N = 60).
     pub fn label_decel_spread(&self) -> f64 {
         self.deviation_from_base(self.relabeled.iter(), |r| r.peak_decel_g)
@@ -304,15 +318,11 @@ impl Curve {
             "label_decel_spread": round(self.label_decel_spread(), 4),
             "crush_56_relabeled": self.relabeled.iter()
                 .map(|r| round(f64::from(r.residual_crush_m), 4)).collect::<Vec<_>>(),
-            "crush_56_by_n": LOD_NS.iter().map(|&n| {
-                self.consistency.iter().find(|r| r.n == n && r.substeps == 4)
-                    .map(|r| round(f64::from(r.report.residual_crush_m), 4))
-            }).collect::<Vec<_>>(),
-            "peak_crush_56_by_n": LOD_NS.iter().map(|&n| {
-                self.consistency.iter().find(|r| r.n == n && r.substeps == 4)
-                    .map(|r| round(f64::from(r.report.peak_crush_m), 4))
-            }).collect::<Vec<_>>(),
+            "crush_56_by_n": self.by_n(|r| r.residual_crush_m, 4),
+            "peak_crush_56_by_n": self.by_n(|r| r.peak_crush_m, 4),
             "lod_peak_crush_spread": round(self.lod_peak_crush_spread(), 4),
+            "peak_decel_56_by_n": self.by_n(|r| r.peak_decel_g, 2),
+            "contact_points_56_by_n": self.by_n(|r| r.peak_contact_points, 1),
             "crush_56_by_substeps": SUBSTEPS.iter().map(|&s| {
                 self.consistency.iter().find(|r| r.n == 60 && r.substeps == s)
                     .map(|r| round(f64::from(r.report.residual_crush_m), 4))
@@ -574,6 +584,7 @@ pub fn run(opts: &RunOptions, split: ShellSplit) -> Result<Value, LabError> {
         "residual_crush_m",
         "peak_crush_m",
         "peak_decel_g",
+        "peak_contact_points",
         "clamped_points",
         "finite",
     ]);
@@ -609,6 +620,7 @@ pub fn run(opts: &RunOptions, split: ShellSplit) -> Result<Value, LabError> {
                 f(f64::from(r.report.residual_crush_m)),
                 f(f64::from(r.report.peak_crush_m)),
                 f(f64::from(r.report.peak_decel_g)),
+                f(f64::from(r.report.peak_contact_points)),
                 r.report.clamped_points.to_string(),
                 r.report.finite.to_string(),
             ]);

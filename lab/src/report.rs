@@ -502,10 +502,14 @@ pub fn write(out: &Path) -> Result<Value, LabError> {
                      (peak), the share of it that springs back, the coefficient of restitution \
                      (the speed leaving the wall over the impact speed; at 5 km/h too), and the \
                      peak by N {:?} (4 substeps) with its spread against the N = 60 run and its \
-                     range over N = 20..250 (reported, not targets):\n\n\
+                     range over N = 20..250; then, by the same N, the peak deceleration and the \
+                     most control points the wall held at once (the mean over a tick's \
+                     substeps): a coarse level of detail meets the wall with a few points \
+                     (reported, not targets):\n\n\
                      | car | peak m | residual m | springs back | restitution | restitution at \
-                     5 km/h | peak by N | peak spread | peak range over N = 20..250 |\n\
-                     |---|---|---|---|---|---|---|---|---|",
+                     5 km/h | peak by N | peak spread | peak range over N = 20..250 | peak decel \
+                     by N, g | points in contact by N |\n\
+                     |---|---|---|---|---|---|---|---|---|---|---|",
                     crush::LOD_NS
                 );
                 for c in s["per_car"].as_array().cloned().unwrap_or_default() {
@@ -519,6 +523,8 @@ pub fn write(out: &Path) -> Result<Value, LabError> {
                         "peak_crush_56_by_n",
                         "lod_peak_crush_spread",
                         "sweep_peak_crush_range",
+                        "peak_decel_56_by_n",
+                        "contact_points_56_by_n",
                     ];
                     row(&mut md, &cells_of(&c, &keys));
                 }

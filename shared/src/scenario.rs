@@ -104,6 +104,11 @@ pub struct CrashReport {
     pub finite: bool,
     /// Largest deceleration of the car body during the impact, in g.
     pub peak_decel_g: f32,
+    /// Most control points the contacts held in one tick of the impact (the
+    /// mean over its substeps): how many points carried the push at its
+    /// height. A coarse level of detail meets a wall with few.
+    #[serde(default)]
+    pub peak_contact_points: f32,
     /// Digest of the final quantised damage state.
     pub state_digest: Digest,
     /// Largest tilt of the body during the run, degrees: the angle between
@@ -306,6 +311,8 @@ struct Track {
     deviation_ok: bool,
     finite: bool,
     peak_decel_g: f32,
+    /// Most control points in contact in one tick (mean per substep).
+    peak_contact_points: f32,
     /// Length of the rest control points along the car's x axis, m.
     rest_length_m: f32,
     /// Largest shortening of the control points along the car's length, m.
@@ -369,6 +376,7 @@ impl Scene {
                 deviation_ok: true,
                 finite: true,
                 peak_decel_g: 0.0,
+                peak_contact_points: 0.0,
                 rest_length_m: length_m(&model.control.rest),
                 peak_crush_m: 0.0,
                 max_tilt_deg: 0.0,
@@ -402,6 +410,8 @@ impl Scene {
             if coasting {
                 let decel = (t.last_v - s.linvel).dot(t.heading) / dt / g;
                 t.peak_decel_g = t.peak_decel_g.max(decel);
+                let points = self.world.contact_impulse(t.car)?.points;
+                t.peak_contact_points = t.peak_contact_points.max(points);
                 t.max_energy_j = t.max_energy_j.max(t.energy(&s, g));
                 let speed = s.linvel.length();
                 match t.impact_speed {
@@ -526,6 +536,7 @@ impl Scene {
             max_deviation_ok: t.deviation_ok,
             finite: t.finite,
             peak_decel_g: t.peak_decel_g,
+            peak_contact_points: t.peak_contact_points,
             state_digest: damage.digest(),
             max_roll_pitch_deg: t.max_tilt_deg,
             max_displacement_m,
@@ -851,6 +862,7 @@ mod tests {
             deviation_ok: true,
             finite: true,
             peak_decel_g: 0.0,
+            peak_contact_points: 0.0,
             rest_length_m: 0.0,
             peak_crush_m: 0.0,
             max_tilt_deg: 0.0,

@@ -255,6 +255,30 @@ fn head_on_50_kmh_dents_the_front_not_the_rear() {
     );
 }
 
+/// The wall holds a share of the control points, not a fixed few: on the
+/// default car at 56 km/h 5 points at N = 24, 23 at N = 250 (a coarse front
+/// engages in a few large steps). A count that never rose with N (contacts
+/// tested on a fixed set of samples) or nothing held (the report not fed)
+/// fails here.
+#[test]
+fn a_finer_level_of_detail_meets_the_wall_with_more_points() {
+    let mesh = default_car();
+    let held = |n: u32| {
+        let cfg = CrashConfig {
+            speed_kmh: 56.0,
+            control_points: n,
+            ..CrashConfig::default()
+        };
+        run_crash(&mesh, &cfg).unwrap().peak_contact_points
+    };
+    let (coarse, fine) = (held(24), held(250));
+    assert!((2.0..=8.0).contains(&coarse), "N = 24: {coarse} points");
+    assert!(
+        fine >= 3.0 * coarse,
+        "N = 250: {fine} points, N = 24: {coarse}"
+    );
+}
+
 /// A 5 km/h knock is elastic: the front gives by several centimetres during
 /// the impact (8.7 cm on the default car) and springs back to within the
 /// 1 mm target; at 56 km/h part of the dynamic crush springs back too

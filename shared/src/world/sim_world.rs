@@ -87,6 +87,9 @@ pub struct ContactImpulse {
     pub linear_ns: Vec3,
     /// Angular impulse about the centre of mass, N·m·s (world frame).
     pub angular_nms: Vec3,
+    /// Control points the contacts held, on average over the tick's
+    /// substeps: how many points carried the push.
+    pub points: f32,
 }
 
 pub(super) const GROUP_GROUND: Group = Group::GROUP_1;

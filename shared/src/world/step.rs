@@ -497,6 +497,7 @@ impl World {
                 car.impulse = ContactImpulse {
                     linear_ns: m.momentum() - s.momentum(),
                     angular_nms: m.angular_momentum() - s.angular_momentum(),
+                    points: out.touched[k] as f32 / out.substeps.max(1) as f32,
                 };
                 // Hand the coupled motion back to rapier: the pose where the
                 // substeps left it (the wheels' ray casts start there) and
