@@ -88,7 +88,8 @@ pub struct ContactImpulse {
     /// Angular impulse about the centre of mass, N·m·s (world frame).
     pub angular_nms: Vec3,
     /// Control points the contacts held, on average over the tick's
-    /// substeps: how many points carried the push.
+    /// substeps: how many points carried the push (points pressed into the
+    /// ground count too, though the ground's push is not in the impulses).
     pub points: f32,
 }
 
