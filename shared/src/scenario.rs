@@ -107,7 +107,6 @@ pub struct CrashReport {
     /// Most control points the contacts held in one tick of the impact (the
     /// mean over its substeps): how many points carried the push at its
     /// height. A coarse level of detail meets a wall with few.
-    #[serde(default)]
     pub peak_contact_points: f32,
     /// Digest of the final quantised damage state.
     pub state_digest: Digest,
