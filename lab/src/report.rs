@@ -542,10 +542,10 @@ pub fn write(out: &Path) -> Result<Value, LabError> {
                     md,
                     "\nTargets: car-car/wall crush ratio 0.8..1.2 (50 + 50 km/h vs 50 km/h); \
                      slide at 60 km/h, 10°: front within 2 cm, side dented; rollover off the \
-                     FMVSS 208 / SAE J2114 dolly (rolled 23°, 48 km/h sideways): the car rolls \
-                     (tilt > 90°), the roof is dented, finite. SSF: static stability factor \
-                     (track / 2 × centre-of-mass height; production cars 1.0-1.5), which decides \
-                     whether the dolly rolls a car.\n\n\
+                     FMVSS 208 / SAE J2114 dolly (rolled 23°, the low side's tyres tripped by the \
+                     flange as the dolly stops from 48 km/h): the car rolls (tilt > 90°), the roof \
+                     is dented, finite. SSF: static stability factor (track / 2 × centre-of-mass \
+                     height; production cars 1.0-1.5).\n\n\
                      | car | kg | car-car/wall | car-car crush m | wall crush m | slide front m | \
                      slide side dent m | SSF | roof crush m | rollover tilt ° | rolled | finite | meets |\n|{}",
                     "---|".repeat(13)

@@ -7,11 +7,11 @@
 //! - a car sliding along a wall at 60 km/h and 10° dents its side
 //!   (`slide_side_dent_m` > 0) and leaves its front within 2 cm
 //!   (`slide_front_crush_m`);
-//! - a car thrown sideways off the FMVSS 208 / SAE J2114 dolly (rolled 23°,
-//!   48 km/h) rolls, dents its roof (`rollover_roof_crush_m` > 0) and stays
-//!   finite (`rollover_finite`); whether it rolls depends on its static
-//!   stability factor (`static_stability_factor`, reported per car), as it
-//!   does for real cars.
+//! - a car tripped off the FMVSS 208 / SAE J2114 dolly (rolled 23°, its low
+//!   side's tyres stopped by the flange as the dolly stops from 48 km/h)
+//!   rolls (`rollover_rolled`), dents its roof (`rollover_roof_crush_m` > 0)
+//!   and stays finite (`rollover_finite`); its static stability factor
+//!   (`static_stability_factor`) is reported per car.
 //!
 //! The scenes are `crumple_shared::scenario::{run_car_car, run_wall_slide,
 //! run_rollover}`, at each car's own mass, N = 60, the default solver.

@@ -723,41 +723,80 @@ pub struct RolloverReport {
 }
 
 /// The dolly rollover of FMVSS 208 and SAE J2114 (the test by which US
-/// regulation rolls a car): the car stands across a dolly, rolled `tilt_deg` with its
-/// leading side low, and leaves it sideways at `speed_kmh` when the dolly
-/// stops; its low side's tyres trip on the ground and it rolls if its
-/// static stability factor ([`CarModel::static_stability_factor`]) is low
-/// enough (production cars: 1.0-1.5; the default car 1.40). Here the
-/// car starts in flight with its lowest point `lift_m` above a rigid apron
-/// that covers the floor (the apron is an obstacle, so the landings dent
-/// the car; the ground below it is not).
+/// regulation rolls a car): the car stands across a dolly on a 23° incline,
+/// its leading side low with those tyres against a flange 229 mm above the
+/// ground, and the dolly moves sideways at 48 km/h; when it stops (at 20 g or
+/// more) the flange stops the low side's tyres, and the car pivots about
+/// them and is thrown into a roll. Whether it goes over depends on its
+/// static stability factor ([`CarModel::static_stability_factor`]) and the
+/// speed.
+///
+/// Here the stop is one impulse at the tyres' line, perfectly plastic (the
+/// textbook tripped-rollover model): the car keeps its angular momentum
+/// about that line and leaves turning about it, the line at rest, at the
+/// flange's height above a rigid apron that covers the floor (the apron is
+/// an obstacle, so the landings dent the car; the ground below it is not).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Dolly {
     /// Roll at the launch, degrees (leading side low).
     pub tilt_deg: f32,
-    /// Sideways speed at the launch, km/h.
+    /// Sideways speed of the dolly when it stops, km/h.
     pub speed_kmh: f32,
-    /// Height of the car's lowest point above the apron at the launch, m.
-    pub lift_m: f32,
+    /// Height of the flange, where the low side's tyres touch it, above the
+    /// apron, m.
+    pub flange_m: f32,
     /// Thickness of the apron, m (thinner than the ride height).
     pub apron_m: f32,
 }
 
 impl Default for Dolly {
-    /// FMVSS 208's figures: 23° and 48 km/h (30 mph); launched 0.1 m up.
+    /// SAE J2114's figures: 23°, 48 km/h (30 mph), a flange 229 mm (9 in)
+    /// above the ground.
     fn default() -> Self {
         Self {
             tilt_deg: 23.0,
             speed_kmh: 48.0,
-            lift_m: 0.1,
+            flange_m: 0.229,
             apron_m: 0.08,
         }
     }
 }
 
-/// Runs a car off the default [`Dolly`]: it rolls over on the apron (if its
-/// centre of mass is high enough for its track), then brakes and settles
-/// (`cfg.speed_kmh` is not used: the dolly sets the speed).
+impl Dolly {
+    /// The car's pose and motion the instant the flange has stopped its low
+    /// (left) side's tyres: rolled `tilt_deg` with that side low, the tyres'
+    /// line `flange_m` above the apron, turning about the line with the
+    /// angular momentum about it that the car had moving sideways (towards
+    /// its left, -Z) at `speed_kmh`. At least 2 cm of clearance is kept
+    /// under the body.
+    pub fn launch(&self, model: &CarModel) -> CarSnapshot {
+        let rotation = glam::Quat::from_rotation_x(-self.tilt_deg.to_radians());
+        let [_, front_left, _, rear_left] = model.tyre_contacts();
+        // From the tyres' line to the centre of mass (the car frame's origin).
+        let r = rotation * -(0.5 * (front_left + rear_left));
+        let axis = rotation * Vec3::X;
+        let v = Vec3::new(0.0, 0.0, -self.speed_kmh / 3.6);
+        let momentum = model.mass_kg * axis.dot(r.cross(v));
+        let r_perp = r - axis * axis.dot(r);
+        let inertia = model.principal_inertia().x + model.mass_kg * r_perp.length_squared();
+        let angvel = axis * (momentum / inertia);
+        let lowest = (model.control.rest.iter())
+            .map(|&p| (rotation * p).y)
+            .fold(f32::INFINITY, f32::min);
+        let y = (self.apron_m + self.flange_m + r.y).max(self.apron_m + 0.02 - lowest);
+        CarSnapshot {
+            position: Vec3::new(0.0, y, 0.0),
+            rotation,
+            linvel: angvel.cross(r),
+            angvel,
+            at_rest: false,
+        }
+    }
+}
+
+/// Runs a car off the default [`Dolly`]: it rolls over on the apron (if it
+/// is tripped hard enough for its track and centre of mass), then brakes and
+/// settles (`cfg.speed_kmh` is not used: the dolly sets the speed).
 pub fn run_rollover(mesh: &RenderMesh, cfg: &CrashConfig) -> Result<RolloverReport, WorldError> {
     run_rollover_on(mesh, cfg, &Dolly::default())
 }
@@ -778,23 +817,9 @@ pub fn run_rollover_on(
         yaw: 0.0,
     })?;
     let ssf = model.static_stability_factor();
-    // The car travels towards its left (-Z) with its left side low.
-    let rotation = glam::Quat::from_rotation_x(-dolly.tilt_deg.to_radians());
-    let lowest = (model.control.rest.iter())
-        .map(|&p| (rotation * p).y)
-        .fold(f32::INFINITY, f32::min);
+    let launch = dolly.launch(&model);
     let car = spawn_at_origin(&mut world, model, 0.0, cfg)?;
-    let start = world.snapshot(car)?;
-    world.place(
-        car,
-        CarSnapshot {
-            position: Vec3::new(0.0, dolly.apron_m + dolly.lift_m - lowest, 0.0),
-            rotation,
-            linvel: Vec3::new(0.0, 0.0, -dolly.speed_kmh / 3.6),
-            angvel: Vec3::ZERO,
-            ..start
-        },
-    )?;
+    world.place(car, launch)?;
     let run = impact_and_settle(world, car, step, Impact::For(4.0), cfg)?;
     let order = sorted_by(&run.rest_points, |p| p.y);
     let quarter = (order.len() / 4).max(1);
@@ -841,6 +866,43 @@ mod tests {
         assert!((tilt_deg(pitch) - 50.0).abs() < 1e-2);
         let roof = Quat::from_rotation_x(std::f32::consts::PI);
         assert!((tilt_deg(roof) - 180.0).abs() < 1e-2);
+    }
+
+    /// The flange stops the low side's tyres and nothing else: the tyres'
+    /// line is at rest after the trip, the car's angular momentum about it
+    /// is what it was sliding sideways, no energy is made, the line is at
+    /// the flange's height and the body clears the apron.
+    #[test]
+    fn the_dolly_trip_stops_the_low_tyres_and_keeps_the_momentum_about_them() {
+        let model = CarModel::new(&crate::mesh::default_car(), 60, 1270.0).unwrap();
+        let dolly = Dolly::default();
+        let s = dolly.launch(&model);
+        let [_, front_left, _, rear_left] = model.tyre_contacts();
+        let line = s.position + s.rotation * (0.5 * (front_left + rear_left));
+        let at_line = s.linvel + s.angvel.cross(line - s.position);
+        assert!(at_line.length() < 1e-4, "tyres move at {at_line}");
+        assert!(
+            (line.y - dolly.apron_m - dolly.flange_m).abs() < 1e-4,
+            "{line}"
+        );
+        let axis = s.rotation * Vec3::X;
+        let r = s.position - line;
+        let v0 = Vec3::new(0.0, 0.0, -dolly.speed_kmh / 3.6);
+        let before = model.mass_kg * axis.dot(r.cross(v0));
+        let i_x = model.principal_inertia().x;
+        let after = model.mass_kg * axis.dot(r.cross(s.linvel)) + i_x * axis.dot(s.angvel);
+        assert!(
+            (after - before).abs() < 1e-3 * before.abs(),
+            "{before} -> {after}"
+        );
+        let kinetic =
+            |v: Vec3, w: f32| 0.5 * model.mass_kg * v.length_squared() + 0.5 * i_x * w * w;
+        let (k0, k1) = (kinetic(v0, 0.0), kinetic(s.linvel, s.angvel.length()));
+        assert!(k1 < k0 && k1 > 0.2 * k0, "{k0} J -> {k1} J");
+        let lowest = (model.control.rest.iter())
+            .map(|&p| (s.position + s.rotation * p).y)
+            .fold(f32::INFINITY, f32::min);
+        assert!(lowest >= dolly.apron_m + 0.02 - 1e-4, "{lowest}");
     }
 
     #[test]

@@ -384,31 +384,45 @@ fn same_crash_same_digest() {
     assert_eq!(a.damage, b.damage);
 }
 
-/// The dolly rollover (FMVSS 208 / SAE J2114: rolled 23°, thrown sideways
-/// at 48 km/h) rolls the default car, whose static stability factor (1.40)
-/// is a production car's: it turns past 90°, stays finite and within the
-/// deviation bound, never gains energy, and no point is displaced by 0.2 m
-/// or more (far from the 1.2 m clamp).
+/// The dolly rollover (FMVSS 208 / SAE J2114: rolled 23°, the low side's
+/// tyres tripped by the flange when the dolly stops from 48 km/h) rolls a
+/// production car (the default car, static stability factor 1.40) and a
+/// rally car whose centre of mass is low for its track (the Evo WRC, 2.73;
+/// thrown sideways without the trip it tilted 26° and fell back): each
+/// turns past 90°, stays finite and within the deviation bound, never gains
+/// energy, and no point is displaced by 0.2 m or more (far from the 1.2 m
+/// clamp).
 #[test]
-fn the_dolly_rolls_the_default_car_over_and_it_stays_whole() {
-    let mesh = default_car();
-    let cfg = CrashConfig::default();
-    let r = run_rollover(&mesh, &cfg).unwrap();
-    let ssf = r.static_stability_factor;
-    assert!((1.0..1.5).contains(&ssf), "static stability factor {ssf}");
-    assert!(
-        r.rolled && r.rollover_finite && r.run.clamped_points == 0,
-        "tilt {:.0}°, finite {}, clamped {}",
-        r.run.max_roll_pitch_deg,
-        r.rollover_finite,
-        r.run.clamped_points
-    );
-    assert!(
-        r.run.max_energy_ratio <= 1.01 && r.run.max_displacement_m < 0.2,
-        "energy ratio {:.3}, largest displacement {:.3} m",
-        r.run.max_energy_ratio,
-        r.run.max_displacement_m
-    );
+fn the_dolly_rolls_a_production_car_and_a_low_rally_car_and_they_stay_whole() {
+    for (car, ssf) in [
+        (cars_support::default(), 1.0..1.5),
+        (cars_support::trigger("evo_wrc"), 2.5..3.0),
+    ] {
+        let cfg = CrashConfig {
+            mass_kg: car.mass_kg,
+            ..CrashConfig::default()
+        };
+        let r = run_rollover(&car.mesh, &cfg).unwrap();
+        let name = &car.name;
+        let factor = r.static_stability_factor;
+        assert!(
+            ssf.contains(&factor),
+            "{name}: static stability factor {factor}"
+        );
+        assert!(
+            r.rolled && r.rollover_finite && r.run.clamped_points == 0,
+            "{name}: tilt {:.0}°, finite {}, clamped {}",
+            r.run.max_roll_pitch_deg,
+            r.rollover_finite,
+            r.run.clamped_points
+        );
+        assert!(
+            r.run.max_energy_ratio <= 1.01 && r.run.max_displacement_m < 0.2,
+            "{name}: energy ratio {:.3}, largest displacement {:.3} m",
+            r.run.max_energy_ratio,
+            r.run.max_displacement_m
+        );
+    }
 }
 
 /// The paper's other scenes on the default car: two cars head-on at 50 km/h
@@ -416,7 +430,7 @@ fn the_dolly_rolls_the_default_car_over_and_it_stays_whole() {
 /// along a wall at 60 km/h and 10° dents the side and leaves the front
 /// within 2 cm; a rollover off the dolly dents the roof and stays finite.
 #[test]
-#[ignore = "issue 7 open: the slide's front moves 2.3 cm (target 2 cm); the dolly rollover passes, with a roof crush of 0.3 mm"]
+#[ignore = "issue 7 open: the slide's front moves 2.3 cm (target 2 cm); the dolly rolls the car and its roof crush is 0.7 mm (the mean of the top quarter; -0.3 to +0.7 mm over N = 24..250)"]
 fn paper_scenes_on_the_default_car() {
     let mesh = default_car();
     let cfg = |v: f32| CrashConfig {

@@ -173,10 +173,17 @@ impl CarModel {
     /// on its wheels). The lateral acceleration, in g, that tips a rigid car
     /// onto two wheels: the lower, the more easily it rolls.
     pub fn static_stability_factor(&self) -> f32 {
-        let [right, left, ..] = self.wheel_hubs();
-        let track = right.z - left.z;
-        let height = -self.bounds.0.y + super::sim_world::SPAWN_CLEARANCE_M;
-        track / (2.0 * height)
+        let [right, left, ..] = self.tyre_contacts();
+        // The centre of mass is the frame's origin.
+        (right.z - left.z) / (2.0 * -left.y)
+    }
+
+    /// Where the tyres touch the ground as the car stands (spawned on its
+    /// wheels), in the car frame: below the [`Self::wheel_hubs`], in their
+    /// order.
+    pub fn tyre_contacts(&self) -> [Vec3; 4] {
+        let ground = self.bounds.0.y - super::sim_world::SPAWN_CLEARANCE_M;
+        self.wheel_hubs().map(|h| Vec3::new(h.x, ground, h.z))
     }
 
     /// Wheel hub positions in the car frame: front right, front left, rear
