@@ -545,10 +545,12 @@ pub fn write(out: &Path) -> Result<Value, LabError> {
                      FMVSS 208 / SAE J2114 dolly (rolled 23°, the low side's tyres tripped by the \
                      flange as the dolly stops from 48 km/h): the car rolls (tilt > 90°), the roof \
                      is dented, finite. SSF: static stability factor (track / 2 × centre-of-mass \
-                     height; production cars 1.0-1.5).\n\n\
+                     height; production cars 1.0-1.5). Turns: about the car's long axis, launch to \
+                     rest; roll travel: how far its centre of mass went meanwhile.\n\n\
                      | car | kg | car-car/wall | car-car crush m | wall crush m | slide front m | \
-                     slide side dent m | SSF | roof crush m | rollover tilt ° | rolled | finite | meets |\n|{}",
-                    "---|".repeat(13)
+                     slide side dent m | SSF | roof crush m | rollover tilt ° | turns | roll travel m | rolled | \
+                     finite | meets |\n|{}",
+                    "---|".repeat(15)
                 );
                 for c in s["per_car"].as_array().cloned().unwrap_or_default() {
                     row(
@@ -564,6 +566,8 @@ pub fn write(out: &Path) -> Result<Value, LabError> {
                             "static_stability_factor",
                             "rollover_roof_crush_m",
                             "rollover_max_tilt_deg",
+                            "rollover_turns",
+                            "rollover_travel_m",
                             "rollover_rolled",
                             "rollover_finite",
                             "meets_targets",

@@ -716,6 +716,12 @@ pub struct RolloverReport {
     pub rollover_finite: bool,
     /// Whether the car turned past 90° (it rolled).
     pub rolled: bool,
+    /// Turns about the car's long axis from the launch to rest, from the
+    /// body's roll rate.
+    pub turns: f32,
+    /// Horizontal distance the centre of mass travelled from the launch to
+    /// rest, m.
+    pub travel_m: f32,
     /// The car's static stability factor
     /// ([`CarModel::static_stability_factor`]), which decides whether the
     /// dolly rolls it.
@@ -807,7 +813,6 @@ pub fn run_rollover_on(
     cfg: &CrashConfig,
     dolly: &Dolly,
 ) -> Result<RolloverReport, WorldError> {
-    let step = &mut |world: &mut World, inputs: &[(CarId, CarInput)]| world.step(inputs);
     let model = crash_model(mesh, cfg)?;
     let mut world = empty_world(cfg)?;
     let far = dolly.speed_kmh / 3.6 * 4.0 + 20.0;
@@ -820,7 +825,18 @@ pub fn run_rollover_on(
     let launch = dolly.launch(&model);
     let car = spawn_at_origin(&mut world, model, 0.0, cfg)?;
     world.place(car, launch)?;
+    let dt = cfg.sim.dt;
+    let (mut roll_rad, mut at) = (0.0f32, launch.position);
+    let step = &mut |world: &mut World, inputs: &[(CarId, CarInput)]| {
+        let stats = world.step(inputs);
+        if let Ok(s) = world.snapshot(car) {
+            roll_rad += (s.rotation * Vec3::X).dot(s.angvel) * dt;
+            at = s.position;
+        }
+        stats
+    };
     let run = impact_and_settle(world, car, step, Impact::For(4.0), cfg)?;
+    let travel = at - launch.position;
     let order = sorted_by(&run.rest_points, |p| p.y);
     let quarter = (order.len() / 4).max(1);
     let roof = &order[order.len() - quarter..];
@@ -833,6 +849,8 @@ pub fn run_rollover_on(
         rollover_roof_crush_m: roof_crush,
         rollover_finite: run.finite && run.max_deviation_ok,
         rolled: run.max_roll_pitch_deg > 90.0,
+        turns: roll_rad.abs() / std::f32::consts::TAU,
+        travel_m: Vec3::new(travel.x, 0.0, travel.z).length(),
         static_stability_factor: ssf,
         run,
     })

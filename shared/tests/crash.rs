@@ -391,9 +391,11 @@ fn same_crash_same_digest() {
 /// thrown sideways without the trip it tilted 26° and fell back): each
 /// turns past 90°, stays finite and within the deviation bound, never gains
 /// energy, and no point is displaced by 0.2 m or more (far from the 1.2 m
-/// clamp).
+/// clamp); the car whose centre of mass is higher for its track rolls
+/// further (2.8 turns against 0.9).
 #[test]
 fn the_dolly_rolls_a_production_car_and_a_low_rally_car_and_they_stay_whole() {
+    let mut turns = Vec::new();
     for (car, ssf) in [
         (cars_support::default(), 1.0..1.5),
         (cars_support::trigger("evo_wrc"), 2.5..3.0),
@@ -422,7 +424,12 @@ fn the_dolly_rolls_a_production_car_and_a_low_rally_car_and_they_stay_whole() {
             r.run.max_energy_ratio,
             r.run.max_displacement_m
         );
+        turns.push(r.turns);
     }
+    assert!(
+        turns[0] > 2.0 * turns[1] && turns[1] > 0.5,
+        "turns {turns:?}"
+    );
 }
 
 /// The paper's other scenes on the default car: two cars head-on at 50 km/h
