@@ -723,8 +723,8 @@ pub struct RolloverReport {
     /// rest, m.
     pub travel_m: f32,
     /// The car's static stability factor
-    /// ([`CarModel::static_stability_factor`]), which decides whether the
-    /// dolly rolls it.
+    /// ([`CarModel::static_stability_factor`]): the lower, the more easily
+    /// and the further the car rolls.
     pub static_stability_factor: f32,
 }
 
