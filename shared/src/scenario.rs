@@ -768,12 +768,15 @@ impl Default for Dolly {
     }
 }
 
+/// Least clearance under the body when it leaves the dolly, m.
+pub const LAUNCH_CLEARANCE_M: f32 = 0.02;
+
 impl Dolly {
     /// The car's pose and motion the instant the flange has stopped its low
     /// (left) side's tyres: rolled `tilt_deg` with that side low, the tyres'
     /// line `flange_m` above the apron, turning about the line with the
     /// angular momentum about it that the car had moving sideways (towards
-    /// its left, -Z) at `speed_kmh`. At least 2 cm of clearance is kept
+    /// its left, -Z) at `speed_kmh`. At least [`LAUNCH_CLEARANCE_M`] is kept
     /// under the body.
     pub fn launch(&self, model: &CarModel) -> CarSnapshot {
         let rotation = glam::Quat::from_rotation_x(-self.tilt_deg.to_radians());
@@ -789,7 +792,8 @@ impl Dolly {
         let lowest = (model.control.rest.iter())
             .map(|&p| (rotation * p).y)
             .fold(f32::INFINITY, f32::min);
-        let y = (self.apron_m + self.flange_m + r.y).max(self.apron_m + 0.02 - lowest);
+        let y =
+            (self.apron_m + self.flange_m + r.y).max(self.apron_m + LAUNCH_CLEARANCE_M - lowest);
         CarSnapshot {
             position: Vec3::new(0.0, y, 0.0),
             rotation,
@@ -920,7 +924,10 @@ mod tests {
         let lowest = (model.control.rest.iter())
             .map(|&p| (s.position + s.rotation * p).y)
             .fold(f32::INFINITY, f32::min);
-        assert!(lowest >= dolly.apron_m + 0.02 - 1e-4, "{lowest}");
+        assert!(
+            lowest >= dolly.apron_m + LAUNCH_CLEARANCE_M - 1e-4,
+            "{lowest}"
+        );
     }
 
     #[test]
