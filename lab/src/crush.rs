@@ -181,6 +181,13 @@ impl Curve {
         self.deviation_from_base(runs.map(|r| &r.report), fig)
     }
 
+    /// The 56 km/h consistency run at `n` control points and `substeps`.
+    fn run_at(&self, n: u32, substeps: u32) -> Option<&Run> {
+        self.consistency
+            .iter()
+            .find(|r| r.n == n && r.substeps == substeps)
+    }
+
     /// Largest relative deviation of `fig` over `reports` from the N = 60,
     /// 4-substep run's.
     fn deviation_from_base<'a>(
@@ -188,11 +195,7 @@ impl Curve {
         reports: impl Iterator<Item = &'a CrashReport>,
         fig: impl Fn(&CrashReport) -> f32,
     ) -> f64 {
-        let Some(base) = self
-            .consistency
-            .iter()
-            .find(|r| r.n == 60 && r.substeps == 4)
-        else {
+        let Some(base) = self.run_at(60, 4) else {
             return f64::NAN;
         };
         let b = f64::from(fig(&base.report));
@@ -215,9 +218,7 @@ impl Curve {
         LOD_NS
             .iter()
             .map(|&n| {
-                self.consistency
-                    .iter()
-                    .find(|r| r.n == n && r.substeps == 4)
+                self.run_at(n, 4)
                     .map(|r| round(f64::from(fig(&r.report)), digits))
             })
             .collect()
@@ -324,12 +325,10 @@ impl Curve {
             "peak_decel_56_by_n": self.by_n(|r| r.peak_decel_g, 2),
             "contact_points_56_by_n": self.by_n(|r| r.peak_contact_points, 1),
             "crush_56_by_substeps": SUBSTEPS.iter().map(|&s| {
-                self.consistency.iter().find(|r| r.n == 60 && r.substeps == s)
-                    .map(|r| round(f64::from(r.report.residual_crush_m), 4))
+                self.run_at(60, s).map(|r| round(f64::from(r.report.residual_crush_m), 4))
             }).collect::<Vec<_>>(),
             "substeps_taken_at_56": SUBSTEPS.iter().map(|&s| {
-                self.consistency.iter().find(|r| r.n == 60 && r.substeps == s)
-                    .map(|r| round(r.substeps_taken, 1))
+                self.run_at(60, s).map(|r| round(r.substeps_taken, 1))
             }).collect::<Vec<_>>(),
             "failing": failing,
             "meets_targets": self.meets_targets(),
@@ -484,11 +483,7 @@ pub fn lod_sweep(
 ) -> Result<Vec<(u32, CrashReport)>, LabError> {
     let mut out = Vec::with_capacity(ns.len());
     for &n in ns {
-        let done = curve
-            .consistency
-            .iter()
-            .find(|r| r.n == n && r.substeps == 4);
-        let report = match done {
+        let report = match curve.run_at(n, 4) {
             Some(r) => r.report.clone(),
             None => run_crash(mesh, &config(56.0, mass_kg, n, 4, base))?,
         };
