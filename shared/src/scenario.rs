@@ -722,6 +722,10 @@ pub struct RolloverReport {
     /// Horizontal distance the centre of mass travelled from the launch to
     /// rest, m.
     pub travel_m: f32,
+    /// Roll rate the trip gave the car ([`Dolly::launch`]), rad/s.
+    pub launch_roll_rate_rad_s: f32,
+    /// Speed of the centre of mass as it left the dolly, m/s.
+    pub launch_speed_m_s: f32,
     /// The car's static stability factor
     /// ([`CarModel::static_stability_factor`]): the lower, the more easily
     /// and the further the car rolls.
@@ -855,6 +859,8 @@ pub fn run_rollover_on(
         rolled: run.max_roll_pitch_deg > 90.0,
         turns: roll_rad.abs() / std::f32::consts::TAU,
         travel_m: Vec3::new(travel.x, 0.0, travel.z).length(),
+        launch_roll_rate_rad_s: launch.angvel.length(),
+        launch_speed_m_s: launch.linvel.length(),
         static_stability_factor: ssf,
         run,
     })

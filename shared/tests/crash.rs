@@ -437,7 +437,7 @@ fn the_dolly_rolls_a_production_car_and_a_low_rally_car_and_they_stay_whole() {
 /// along a wall at 60 km/h and 10° dents the side and leaves the front
 /// within 2 cm; a rollover off the dolly dents the roof and stays finite.
 #[test]
-#[ignore = "issue 7 open: the slide's front moves 2.3 cm (target 2 cm); the dolly rolls the car and its roof crush is 0.7 mm (the mean of the top quarter; -0.3 to +0.7 mm over N = 24..250)"]
+#[ignore = "issue 7 open: the slide's front moves 2.3 cm (target 2 cm); the dolly rolls the car and its roof crush is 0.7 mm (the mean drop of the top quarter; the other cars -3.9 to +0.3 mm, crumple-lab scenes)"]
 fn paper_scenes_on_the_default_car() {
     let mesh = default_car();
     let cfg = |v: f32| CrashConfig {
