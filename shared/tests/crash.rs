@@ -432,6 +432,46 @@ fn the_dolly_rolls_a_production_car_and_a_low_rally_car_and_they_stay_whole() {
     );
 }
 
+/// Two identical cars head-on at 50 km/h each are, by symmetry, each a car
+/// stopped by a rigid wall at the plane between them: the two crush alike
+/// (within 3 % of each other) and each car's peak deceleration is within
+/// 25 % of one car's into the wall at 50 km/h.
+#[test]
+#[ignore = "issue 7 open: each car meets the other's collision hull, which lags the crush by up to four ticks, and both cars' passes push their bodies whole, so head-on the cars decelerate 2.2-2.5 times as hard as into the wall (1.27 on the Foxes) and two Evo Super 500s crush 0.31 and 0.39 m (docs/scenes/summary.json, car_car_peak_decel_g, car_car_crush_m)"]
+fn identical_cars_head_on_crush_alike_and_stop_as_against_a_wall() {
+    let mut missed = Vec::new();
+    for car in [
+        cars_support::default(),
+        cars_support::trigger("evo_super500"),
+        cars_support::trigger("fox_wrc"),
+    ] {
+        let cfg = CrashConfig {
+            mass_kg: car.mass_kg,
+            ..CrashConfig::default()
+        };
+        let cc = run_car_car(&car.mesh, &cfg).unwrap();
+        let [a, b] = [&cc.cars[0], &cc.cars[1]];
+        let spread = (a.residual_crush_m - b.residual_crush_m).abs()
+            / (0.5 * (a.residual_crush_m + b.residual_crush_m));
+        if !(a.residual_crush_m > 0.1 && spread < 0.03) {
+            missed.push(format!(
+                "{}: the two cars crush {:.3} and {:.3} m",
+                car.name, a.residual_crush_m, b.residual_crush_m
+            ));
+        }
+        for r in [a, b] {
+            let pulse = r.peak_decel_g / cc.wall.peak_decel_g;
+            if !(0.75..1.25).contains(&pulse) {
+                missed.push(format!(
+                    "{}: peak deceleration {:.1} g head-on against {:.1} g into the wall",
+                    car.name, r.peak_decel_g, cc.wall.peak_decel_g
+                ));
+            }
+        }
+    }
+    assert!(missed.is_empty(), "{}", missed.join("\n"));
+}
+
 /// The paper's other scenes on the default car: two cars head-on at 50 km/h
 /// each crush within ±20 % of one car into the wall at 50 km/h; a slide
 /// along a wall at 60 km/h and 10° dents the side and leaves the front
