@@ -459,12 +459,15 @@ fn identical_cars_head_on_crush_alike_and_stop_as_against_a_wall() {
                 car.name, a.residual_crush_m, b.residual_crush_m
             ));
         }
-        for r in [a, b] {
+        for (k, r) in [a, b].into_iter().enumerate() {
             let pulse = r.peak_decel_g / cc.wall.peak_decel_g;
             if !(0.75..1.25).contains(&pulse) {
                 missed.push(format!(
-                    "{}: peak deceleration {:.1} g head-on against {:.1} g into the wall",
-                    car.name, r.peak_decel_g, cc.wall.peak_decel_g
+                    "{} car {}: peak deceleration {:.1} g head-on against {:.1} g into the wall",
+                    car.name,
+                    k + 1,
+                    r.peak_decel_g,
+                    cc.wall.peak_decel_g
                 ));
             }
         }
