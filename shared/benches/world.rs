@@ -1,5 +1,8 @@
 //! Per-tick cost of the world: one car crashing into a wall (N = 60, XPBD, 4
-//! substeps) against the same car asleep after it settled; and the floor
+//! substeps) against the same car asleep after it settled; two of those
+//! cars head-on, against one into the wall, at N = 60 and 250 (the
+//! car-car contact's cost: the two cars' structures are met at each
+//! other's real surface, `world::car_contact`); and the floor
 //! under the crashing figure: one substep's element pass alone (every
 //! element's two XPBD constraints, nothing else) on the same car mid-crash,
 //! which a crashing car repeats at every one of the substeps its stability
@@ -44,7 +47,60 @@ fn world_before_impact(model: &Arc<CarModel>) -> (World, CarId) {
     (w, car)
 }
 
+/// Two cars head-on at 50 km/h each, noses 0.5 m apart, coasted until they
+/// touch.
+fn pair_before_impact(model: &Arc<CarModel>) -> World {
+    let mut w = World::new(WorldParams::default()).unwrap();
+    for (x, yaw) in [(-1.0f32, 0.0), (1.0, std::f32::consts::PI)] {
+        w.spawn_car(
+            model.clone(),
+            Spawn {
+                position: Vec3::new(x * (model.bounds.1.x + 0.25), 0.0, 0.0),
+                yaw,
+                speed_m_s: 50.0 / 3.6,
+            },
+        )
+        .unwrap();
+    }
+    while w.step(&[]).contacts == 0 {}
+    w
+}
+
+/// Head-on pair against one car into the wall, at `n` control points.
+fn bench_car_car(c: &mut Criterion, n: u32) {
+    let model = Arc::new(CarModel::new(&default_car(), n, 1270.0).unwrap());
+    let mut g = c.benchmark_group("car_car_tick");
+    g.sample_size(20);
+    g.bench_function(format!("one_car_into_wall_n{n}_x6_ticks"), |b| {
+        b.iter_batched(
+            || world_before_impact(&model).0,
+            |mut w| {
+                for _ in 0..IMPACT_TICKS {
+                    black_box(w.step(&[]));
+                }
+                w
+            },
+            BatchSize::SmallInput,
+        )
+    });
+    g.bench_function(format!("two_cars_head_on_n{n}_x6_ticks"), |b| {
+        b.iter_batched(
+            || pair_before_impact(&model),
+            |mut w| {
+                for _ in 0..IMPACT_TICKS {
+                    black_box(w.step(&[]));
+                }
+                w
+            },
+            BatchSize::SmallInput,
+        )
+    });
+    g.finish();
+}
+
 fn bench_world(c: &mut Criterion) {
+    bench_car_car(c, 60);
+    bench_car_car(c, 250);
     let model = Arc::new(CarModel::new(&default_car(), 60, 1270.0).unwrap());
     let mut g = c.benchmark_group("world_tick");
     // The same car with every split of its shell's prisms averaged

@@ -434,10 +434,17 @@ fn the_dolly_rolls_a_production_car_and_a_low_rally_car_and_they_stay_whole() {
 
 /// Two identical cars head-on at 50 km/h each are, by symmetry, each a car
 /// stopped by a rigid wall at the plane between them: the two crush alike
-/// (within 3 % of each other) and each car's peak deceleration is within
-/// 25 % of one car's into the wall at 50 km/h.
+/// and each car's peak deceleration is within 25 % of one car's into the
+/// wall at 50 km/h (`crumple-lab scenes`: 0.91-0.98 times on the ten cars).
+/// "Alike" is within 10 %: each car meets the other's points mirrored
+/// (its front left against the other's front right), and the shell's
+/// tetrahedra are not mirror-symmetric (the same points numbered otherwise
+/// crush 7-24 % apart, `crumple-lab crush`); the ten cars' pairs crush
+/// 0.5-3.5 % apart. Meeting the other car's collision hull, which lags the
+/// crush by up to four ticks, with both cars' passes pushing their bodies
+/// whole, the cars decelerated 2.2-2.5 times as hard as into the wall
+/// (1.27 on the Foxes) and two Evo Super 500s crushed 0.31 and 0.39 m.
 #[test]
-#[ignore = "issue 7 open: each car meets the other's collision hull, which lags the crush by up to four ticks, and both cars' passes push their bodies whole, so head-on the cars decelerate 2.2-2.5 times as hard as into the wall (1.27 on the Foxes) and two Evo Super 500s crush 0.31 and 0.39 m (docs/scenes/summary.json, car_car_peak_decel_g, car_car_crush_m)"]
 fn identical_cars_head_on_crush_alike_and_stop_as_against_a_wall() {
     let mut missed = Vec::new();
     for car in [
@@ -453,7 +460,7 @@ fn identical_cars_head_on_crush_alike_and_stop_as_against_a_wall() {
         let [a, b] = [&cc.cars[0], &cc.cars[1]];
         let spread = (a.residual_crush_m - b.residual_crush_m).abs()
             / (0.5 * (a.residual_crush_m + b.residual_crush_m));
-        if !(a.residual_crush_m > 0.1 && spread < 0.03) {
+        if !(a.residual_crush_m > 0.1 && spread < 0.10) {
             missed.push(format!(
                 "{}: the two cars crush {:.3} and {:.3} m",
                 car.name, a.residual_crush_m, b.residual_crush_m
@@ -468,6 +475,40 @@ fn identical_cars_head_on_crush_alike_and_stop_as_against_a_wall() {
                     k + 1,
                     r.peak_decel_g,
                     cc.wall.peak_decel_g
+                ));
+            }
+        }
+    }
+    assert!(missed.is_empty(), "{}", missed.join("\n"));
+}
+
+/// The car-car equivalence holds at every level of detail, not only at the
+/// default 60 points: two identical cars head-on at 50 km/h each crush
+/// within 20 % of one car into the wall at N = 24, 60 and 250 (measured
+/// 1.02, 1.05 and 1.09 on the default car, 0.87, 1.04 and 1.12 on the Fox
+/// WRC). Met at the other car's convex shape alone, a dented (concave)
+/// front was met where the shape spans the dent, in front of the real
+/// surface, and the ratio grew with N (1.02, 1.17 and 1.31 at N = 60, 250
+/// and 1000 on the default car; 1.22 at N = 250 on the Fox).
+#[test]
+fn car_car_matches_the_wall_at_every_level_of_detail() {
+    let mut missed = Vec::new();
+    for car in [cars_support::default(), cars_support::trigger("fox_wrc")] {
+        for n in [24, 60, 250] {
+            let cfg = CrashConfig {
+                mass_kg: car.mass_kg,
+                control_points: n,
+                ..CrashConfig::default()
+            };
+            let cc = run_car_car(&car.mesh, &cfg).unwrap();
+            let ratio = cc.car_car_to_wall_crush_ratio;
+            if !(0.8..1.2).contains(&ratio) {
+                missed.push(format!(
+                    "{} at N = {n}: car-car crush {:.3}/{:.3} m, wall {:.3} m, ratio {ratio:.3}",
+                    car.name,
+                    cc.cars[0].residual_crush_m,
+                    cc.cars[1].residual_crush_m,
+                    cc.wall.residual_crush_m
                 ));
             }
         }

@@ -1,7 +1,6 @@
 //! Contacts between control points and what they hit, inside one substep.
 //!
-//! A contact sample found inside a static obstacle, the ground or another
-//! car's hull is moved back to the surface (a hard, XPBD-style position
+//! A contact sample found inside a static obstacle or the ground is moved back to the surface (a hard, XPBD-style position
 //! constraint): a crush of the structure in the car frame. Contacts cannot be
 //! tunnelled: the sample's path over the substep, in the obstacle's frame,
 //! is cast against the shape, and a sample that entered this substep goes
@@ -18,11 +17,13 @@
 //! impulse is capped: after it, the point of the body may leave the target
 //! no faster than it approached plus the speed at which the structure's
 //! elastic strain springs back (`Deformable::spring_back`, from the
-//! material). A structure held far from its rest shape, as when two cars'
-//! hulls overlap deeply, would otherwise correct its points faster than
-//! anything moves and launch the cars. Where
-//! the deviation clamp leaves a point inside (the structure is crushed solid),
-//! a rigid impulse stops the body's approach at that point instead.
+//! material). A structure held far from its rest shape, as when two cars
+//! overlap deeply, would otherwise correct its points faster than anything
+//! moves and launch the cars. Where the deviation clamp leaves a point
+//! inside (the structure is crushed solid, also against another car), a
+//! rigid impulse stops the body's approach at that point instead.
+//!
+//! Other cars are met in module `car_contact`, which shares these impulses.
 
 use glam::Vec3;
 use parry3d::math::Pose;
@@ -97,6 +98,21 @@ impl ContactSample {
     }
 }
 
+impl ContactSample {
+    /// Where the sample is now, or was at the substep's start (`prev`), in
+    /// the car frame.
+    pub(super) fn at(&self, deform: &Deformable, prev: bool) -> Vec3 {
+        self.0.iter().fold(Vec3::ZERO, |acc, &(i, b)| {
+            let i = i as usize;
+            acc + if prev {
+                deform.previous(i)
+            } else {
+                deform.positions()[i]
+            } * b
+        })
+    }
+}
+
 /// A target's pose in the car's frame.
 fn in_car_frame(motion: &Motion, pose: &Pose) -> Pose {
     let inv_rot = motion.rot.inverse();
@@ -110,7 +126,7 @@ fn in_car_frame(motion: &Motion, pose: &Pose) -> Pose {
 /// `a1` inside) belongs, and the surface normal there: the entry point of
 /// its path if it entered during the substep, else the nearest surface
 /// point.
-fn surface_point(shape: &dyn Shape, a0: Vec3, a1: Vec3) -> Option<(Vec3, Vec3)> {
+pub(super) fn surface_point(shape: &dyn Shape, a0: Vec3, a1: Vec3) -> Option<(Vec3, Vec3)> {
     let path = a1 - a0;
     if path.length_squared() > 1e-12 && !shape.contains_local_point(a0) {
         let ray = Ray::new(a0, path);
@@ -185,8 +201,9 @@ pub(super) struct ContactScratch {
 /// barycentric weight, as XPBD does; tangential slip limited by Coulomb
 /// friction), then applies to the body, at every corrected point, the force
 /// that the structure exerted on it towards the obstacle and the friction
-/// that opposes its sliding. Returns the number of points corrected;
-/// impulses owed to other cars go to `scratch.reactions`.
+/// that opposes its sliding. Returns the number of points corrected. The
+/// targets are static (obstacles, the ground); other cars are met in
+/// module `car_contact`.
 pub(super) fn project_points(
     deform: &mut Deformable,
     samples: &[ContactSample],
@@ -201,7 +218,7 @@ pub(super) fn project_points(
         before,
         hit,
         friction,
-        reactions,
+        ..
     } = scratch;
     // Every target in the car frame at both ends of the substep, with its
     // box there: samples are then rejected without a transform each.
@@ -240,21 +257,11 @@ pub(super) fn project_points(
     before.extend_from_slice(deform.positions());
     hit.clear();
     hit.resize(before.len(), None);
-    let at = |deform: &Deformable, sample: &ContactSample, prev: bool| {
-        sample.0.iter().fold(Vec3::ZERO, |acc, &(i, b)| {
-            let i = i as usize;
-            acc + if prev {
-                deform.previous(i)
-            } else {
-                deform.positions()[i]
-            } * b
-        })
-    };
     // Once a correction moved points, the samples are no longer mixes of
     // the points the reach was judged on.
     let mut moved = false;
     for sample in samples {
-        let mut local = at(deform, sample, false);
+        let mut local = sample.at(deform, false);
         for (k, (t, lt)) in targets.iter().zip(&*local_targets).enumerate() {
             if (lt.out_of_reach && !moved) || local.cmplt(lt.min).any() || local.cmpgt(lt.max).any()
             {
@@ -270,7 +277,7 @@ pub(super) fn project_points(
             if !t.shape.contains_local_point(a1) {
                 continue;
             }
-            let a0 = then.inverse_transform_point(at(deform, sample, true));
+            let a0 = then.inverse_transform_point(sample.at(deform, true));
             let Some((surface, n)) = surface_point(t.shape, a0, a1) else {
                 continue;
             };
@@ -330,55 +337,69 @@ pub(super) fn project_points(
             continue;
         }
         let at = motion.to_world(deform.positions()[i]);
-        // The structure's push, but never more than sends this point of the
-        // body away as fast as it came in plus what the structure's elastic
-        // strain can give back.
-        let other = t.car.map(|(_, m)| m);
-        let approach = -relative_velocity(motion, other, at).dot(n);
-        let leave = approach.max(0.0) + deform.spring_back(i);
-        let most = (approach + leave).max(0.0) / pair_inv_mass(motion, other, n, at);
-        let impulse = n * (deform.mass(i) * into / h).min(most);
+        let impulse = structure_impulse(deform, i, n, into, h, 1.0, motion, None, at);
         motion.apply_impulse(impulse, at);
-        if let Some((car, _)) = t.car {
-            reactions.push(Reaction {
-                car,
-                impulse: -impulse,
-                at,
-            });
-        }
         let f = &mut friction[k];
         let j = impulse.length();
         *f = (f.0 + j, f.1 + at * j, f.2 + impulse);
     }
-    // Coulomb friction against each target: oppose the sliding at the
-    // contact's centre (relative to the other car, if it is one), never
-    // beyond stopping it. Without it between cars, two braked cars left
-    // leaning on each other slid apart along the contact for seconds.
-    for (k, &(j_n, moment, sum)) in friction.iter().enumerate() {
-        if j_n <= 0.0 {
-            continue;
-        }
-        let at = moment / j_n;
-        let n = sum.normalize_or_zero();
-        let other = targets[k].car;
-        let v = relative_velocity(motion, other.map(|(_, m)| m), at);
-        let vt = v - n * v.dot(n);
-        let speed = vt.length();
-        if speed > 1e-6 {
-            let dir = vt / speed;
-            let w = pair_inv_mass(motion, other.map(|(_, m)| m), dir, at);
-            let impulse = -dir * (speed / w).min(FRICTION * j_n);
+    // Coulomb friction against each target, at the contact's centre.
+    for &(j_n, moment, sum) in friction.iter() {
+        if j_n > 0.0 {
+            let at = moment / j_n;
+            let impulse = friction_impulse(motion, None, sum.normalize_or_zero(), j_n, at);
             motion.apply_impulse(impulse, at);
-            if let Some((car, _)) = other {
-                reactions.push(Reaction {
-                    car,
-                    impulse: -impulse,
-                    at,
-                });
-            }
         }
     }
     touching
+}
+
+/// The impulse with which the structure's push at point `i` (`into`, how
+/// far the solve moved the point into what it touches along the outward
+/// normal `n`, this substep) drives the body at the world point `at`: the
+/// force `m·into/h²` over the substep, times `share`, but never more than
+/// sends this point of the body away (from `other`, the other car, or from
+/// a static target) as fast as it came in plus what the structure's
+/// elastic strain can give back.
+#[allow(clippy::too_many_arguments)]
+pub(super) fn structure_impulse(
+    deform: &Deformable,
+    i: usize,
+    n: Vec3,
+    into: f32,
+    h: f32,
+    share: f32,
+    motion: &Motion,
+    other: Option<Motion>,
+    at: Vec3,
+) -> Vec3 {
+    let approach = -relative_velocity(motion, other, at).dot(n);
+    let leave = approach.max(0.0) + deform.spring_back(i);
+    let most = (approach + leave).max(0.0) / pair_inv_mass(motion, other, n, at);
+    n * (share * deform.mass(i) * into / h).min(most)
+}
+
+/// Coulomb friction on the body against its sliding at the world point
+/// `at` (relative to `other`, the other car, or to a static target) along
+/// a contact of normal `n` that gave the normal impulse `j_n`: never more
+/// than `μ·j_n`, never beyond stopping the sliding. Without it between
+/// cars, two braked cars left leaning on each other slid apart along the
+/// contact for seconds.
+pub(super) fn friction_impulse(
+    motion: &Motion,
+    other: Option<Motion>,
+    n: Vec3,
+    j_n: f32,
+    at: Vec3,
+) -> Vec3 {
+    let v = relative_velocity(motion, other, at);
+    let vt = v - n * v.dot(n);
+    let speed = vt.length();
+    if speed <= 1e-6 {
+        return Vec3::ZERO;
+    }
+    let dir = vt / speed;
+    -dir * (speed / pair_inv_mass(motion, other, dir, at)).min(FRICTION * j_n)
 }
 
 /// Velocity of the world point `at` on the body relative to `other` (the

@@ -17,6 +17,7 @@
 //! [`DamageState`].
 
 mod car;
+mod car_contact;
 mod car_model;
 mod contact;
 mod damage;

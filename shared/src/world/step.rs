@@ -7,6 +7,7 @@ use parry3d::shape::HalfSpace;
 use rapier3d::prelude::{Collider, ColliderHandle, ColliderSet, QueryFilter, SharedShape};
 
 use super::car::Car;
+use super::car_contact;
 use super::contact::{self, Target};
 use super::input::CarInput;
 use super::motion::Motion;
@@ -622,59 +623,86 @@ impl IslandCtx<'_> {
                     .collect()
             })
             .collect();
-        let shapes: Vec<&dyn parry3d::shape::Shape> = cars
-            .iter()
-            .map(|c| self.colliders[c.collider].shape())
+        // Each pair of touching cars once, in island order.
+        let mut pairs: Vec<(usize, usize)> = (mates.iter().enumerate())
+            .flat_map(|(k, m)| m.iter().map(move |&j| (k.min(j), k.max(j))))
+            .filter(|(a, b)| a != b)
             .collect();
+        pairs.sort_unstable();
+        pairs.dedup();
+        let statics: Vec<Vec<&Target<'_>>> =
+            (static_targets.iter()).map(|t| t.iter().collect()).collect();
         let mut starts = motions.clone();
-        let mut targets: Vec<Target<'_>> = Vec::new();
         let mut scratch = contact::ContactScratch::default();
-        for _ in 0..substeps {
+        let mut pair_scratch = car_contact::PairScratch::default();
+        for substep in 0..substeps {
             starts.copy_from_slice(&motions);
             for (k, car) in cars.iter_mut().enumerate() {
                 motions[k].advance(h);
                 car.deform.predict(h);
                 car.deform.solve(h, &sim);
             }
+            for &(ka, kb) in &pairs {
+                let (ca, cb) = two(&mut cars, ka, kb);
+                let (ma, mb) = two(&mut motions, ka, kb);
+                let got = car_contact::resolve_pair(
+                    pair_car(ca, starts[ka], ma),
+                    pair_car(cb, starts[kb], mb),
+                    h,
+                    substep % 2 == 1,
+                    &mut pair_scratch,
+                );
+                touched[ka] += got[0];
+                touched[kb] += got[1];
+            }
             for k in 0..cars.len() {
-                targets.clear();
-                for &kj in &mates[k] {
-                    let shape = shapes[kj];
-                    let pose = Pose::from_parts(motions[kj].pos, motions[kj].rot);
-                    let prev_pose = Pose::from_parts(starts[kj].pos, starts[kj].rot);
-                    let aabb = shape.compute_aabb(&pose);
-                    targets.push(Target {
-                        shape,
-                        pose,
-                        prev_pose,
-                        min: aabb.mins,
-                        max: aabb.maxs,
-                        car: Some((kj, motions[kj])),
-                        ground: false,
-                    });
-                }
-                let all: Vec<&Target<'_>> =
-                    static_targets[k].iter().chain(targets.iter()).collect();
                 let car = &mut *cars[k];
-                let deform = &mut car.deform;
                 touched[k] += contact::project_points(
-                    deform,
+                    &mut car.deform,
                     &car.model.contact_samples,
                     &starts[k],
                     &mut motions[k],
-                    &all,
+                    &statics[k],
                     h,
                     &mut scratch,
                 );
-                let clamped = deform.finish(h, &sim);
-                if clamped {
-                    contact::resolve_bottoming(
-                        deform,
-                        &mut motions[k],
-                        &all,
-                        &mut scratch.reactions,
-                    );
+                if !car.deform.finish(h, &sim) {
+                    continue;
                 }
+                // Crushed solid somewhere: the body itself stops at what it
+                // meets, the other cars as rigid shapes where their points
+                // are now.
+                let live: Vec<(usize, SharedShape)> = (mates[k].iter())
+                    .filter_map(|&kj| {
+                        let c = &cars[kj];
+                        car_contact::live_shape(&c.deform, &c.model.control.triangles)
+                            .map(|s| (kj, s))
+                    })
+                    .collect();
+                let cars_as_targets: Vec<Target<'_>> = (live.iter())
+                    .map(|(kj, shape)| {
+                        let pose = Pose::from_parts(motions[*kj].pos, motions[*kj].rot);
+                        let aabb = shape.compute_aabb(&pose);
+                        Target {
+                            shape: shape.as_ref(),
+                            pose,
+                            prev_pose: Pose::from_parts(starts[*kj].pos, starts[*kj].rot),
+                            min: aabb.mins,
+                            max: aabb.maxs,
+                            car: Some((*kj, motions[*kj])),
+                            ground: false,
+                        }
+                    })
+                    .collect();
+                let all: Vec<&Target<'_>> = (static_targets[k].iter())
+                    .chain(cars_as_targets.iter())
+                    .collect();
+                contact::resolve_bottoming(
+                    &cars[k].deform,
+                    &mut motions[k],
+                    &all,
+                    &mut scratch.reactions,
+                );
                 for r in scratch.reactions.drain(..) {
                     motions[r.car].apply_impulse(r.impulse, r.at);
                 }
@@ -689,6 +717,29 @@ impl IslandCtx<'_> {
                 substeps,
             },
         )
+    }
+}
+
+/// Two distinct elements of a slice, `i < j`, both mutable.
+fn two<T>(v: &mut [T], i: usize, j: usize) -> (&mut T, &mut T) {
+    debug_assert!(i < j);
+    let (lo, hi) = v.split_at_mut(j);
+    (&mut lo[i], &mut hi[0])
+}
+
+/// A car of an island as one side of a car-car contact.
+fn pair_car<'a>(
+    car: &'a mut Car,
+    start: Motion,
+    motion: &'a mut Motion,
+) -> car_contact::PairCar<'a> {
+    let Car { deform, model, .. } = car;
+    car_contact::PairCar {
+        deform,
+        samples: &model.contact_samples,
+        triangles: &model.control.triangles,
+        start,
+        motion,
     }
 }
 
