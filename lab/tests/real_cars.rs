@@ -124,7 +124,7 @@ fn every_car_meets_the_crash_targets_with_one_material_table() {
 /// `scenes --quick` over every car: car-car vs wall, the slide and the
 /// rollover meet their targets.
 #[test]
-#[ignore = "issue 7 open: the dolly rolls every car, but the roofs barely dent (the mean drop of the top quarter is -3.9 to +0.7 mm, positive on 3 cars); the default car's slide front moves 2.3 cm (target 2 cm); the car-car to wall crush ratio is 0.72 and 0.77 on two Evos (target 0.8)"]
+#[ignore = "issue 7 open: the dolly rolls every car, but the roofs barely dent (the mean drop of the top quarter is -3.9 to +0.7 mm, positive on 3 cars); the default car's slide front moves 2.3 cm (target 2 cm); docs/scenes/summary.json"]
 fn every_car_meets_the_scene_targets() {
     let dir = tempfile::tempdir().unwrap();
     let v = lab(&["scenes", "--quick"], dir.path());
