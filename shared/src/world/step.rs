@@ -630,8 +630,9 @@ impl IslandCtx<'_> {
             .collect();
         pairs.sort_unstable();
         pairs.dedup();
-        let statics: Vec<Vec<&Target<'_>>> =
-            (static_targets.iter()).map(|t| t.iter().collect()).collect();
+        let statics: Vec<Vec<&Target<'_>>> = (static_targets.iter())
+            .map(|t| t.iter().collect())
+            .collect();
         let mut starts = motions.clone();
         let mut scratch = contact::ContactScratch::default();
         let mut pair_scratch = car_contact::PairScratch::default();
