@@ -482,6 +482,42 @@ fn identical_cars_head_on_crush_alike_and_stop_as_against_a_wall() {
     assert!(missed.is_empty(), "{}", missed.join("\n"));
 }
 
+/// Two identical cars head-on at 100 km/h each stay on their wheels: no car
+/// pitches or rolls past 45° (as no car does into the rigid wall at
+/// 10-300 km/h). Fails today on the Cordo WRC (one car 178.9°, the other
+/// 38.2°) and the Fox WRC (52.3°); the default car keeps 1.2°. Both noses
+/// rise together and both cars are lifted (the Cordo's centres of mass to
+/// 1.3-1.8 m), which the stale-hull contact this replaced did not do at
+/// this speed (4-28°), though it did at 150-200 km/h.
+#[test]
+#[ignore = "issue 7 open: head-on at 100 km/h each the Cordo WRC pitches over (one car 178.9°, the other 38.2°) and the Fox WRC to 52.3° (the default car 1.2°); the stale-hull contact kept 4-28° at this speed"]
+fn head_on_at_100_kmh_the_cars_stay_on_their_wheels() {
+    let mut missed = Vec::new();
+    for car in [
+        cars_support::default(),
+        cars_support::trigger("cordo_wrc"),
+        cars_support::trigger("fox_wrc"),
+    ] {
+        let cfg = CrashConfig {
+            mass_kg: car.mass_kg,
+            speed_kmh: 100.0,
+            ..CrashConfig::default()
+        };
+        let cc = run_car_car(&car.mesh, &cfg).unwrap();
+        for (k, r) in cc.cars.iter().enumerate() {
+            if !(r.max_roll_pitch_deg < 45.0) {
+                missed.push(format!(
+                    "{} car {}: pitched or rolled {:.1}°",
+                    car.name,
+                    k + 1,
+                    r.max_roll_pitch_deg
+                ));
+            }
+        }
+    }
+    assert!(missed.is_empty(), "{}", missed.join("\n"));
+}
+
 /// The car-car equivalence holds at every level of detail, not only at the
 /// default 60 points: two identical cars head-on at 50 km/h each crush
 /// within 20 % of one car into the wall at N = 24, 60 and 250 (measured
