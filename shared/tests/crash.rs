@@ -488,7 +488,15 @@ fn identical_cars_head_on_crush_alike_and_stop_as_against_a_wall() {
 /// 38.2°) and the Fox WRC (52.3°); the default car keeps 1.2°. Both noses
 /// rise together and both cars are lifted (the Cordo's centres of mass to
 /// 1.3-1.8 m), which the stale-hull contact this replaced did not do at
-/// this speed (4-28°), though it did at 150-200 km/h.
+/// this speed (4-28°), though it did at 150-200 km/h. Measured per tick
+/// (`World::contact_impulse`, Cordo and Fox, the first three ticks of
+/// contact): head-on the fronts push each car back 0.2 m above its centre
+/// of mass (Trigger Rally puts it at 9-13 % of the body's height), 2.1-3.7
+/// kN·m·s a tick nose-up, with no vertical push (both fronts rise together,
+/// so nothing slides between them); into the wall the torque is 1.1-1.7
+/// kN·m·s and the wall's friction on the front sliding up it pushes the
+/// car down by 0.9 kN·s a tick. The default car, whose centre of mass is
+/// near where the fronts meet, gets under 0.8 kN·m·s.
 #[test]
 #[ignore = "issue 7 open: head-on at 100 km/h each the Cordo WRC pitches over (one car 178.9°, the other 38.2°) and the Fox WRC to 52.3° (the default car 1.2°); the stale-hull contact kept 4-28° at this speed"]
 fn head_on_at_100_kmh_the_cars_stay_on_their_wheels() {
