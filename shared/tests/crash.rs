@@ -513,7 +513,7 @@ fn head_on_at_100_kmh_the_cars_stay_on_their_wheels() {
         };
         let cc = run_car_car(&car.mesh, &cfg).unwrap();
         for (k, r) in cc.cars.iter().enumerate() {
-            if !(r.max_roll_pitch_deg < 45.0) {
+            if r.max_roll_pitch_deg.is_nan() || r.max_roll_pitch_deg >= 45.0 {
                 missed.push(format!(
                     "{} car {}: pitched or rolled {:.1}°",
                     car.name,
