@@ -482,10 +482,42 @@ fn identical_cars_head_on_crush_alike_and_stop_as_against_a_wall() {
     assert!(missed.is_empty(), "{}", missed.join("\n"));
 }
 
+/// Two default cars head-on at 50-300 km/h each stay on their wheels (no car
+/// past 45°; measured 1.2-34.2°, the most at 300 km/h). A point of one car
+/// inside the convex shape over the other's points (which spans the other's
+/// chin and dents) was stopped as crushed solid although it was not at its
+/// deviation limit, and against the other car as if that car stood still:
+/// at 150 km/h each one point under the nose threw its car 10 m/s
+/// downwards and the other car over (174.2°).
+#[test]
+fn default_cars_head_on_stay_on_their_wheels_up_to_300_kmh() {
+    let car = cars_support::default();
+    let mut missed = Vec::new();
+    for speed_kmh in [50.0, 100.0, 150.0, 200.0, 300.0] {
+        let cfg = CrashConfig {
+            mass_kg: car.mass_kg,
+            speed_kmh,
+            ..CrashConfig::default()
+        };
+        let cc = run_car_car(&car.mesh, &cfg).unwrap();
+        for (k, r) in cc.cars.iter().enumerate() {
+            if r.max_roll_pitch_deg.is_nan() || r.max_roll_pitch_deg >= 45.0 || !r.finite {
+                missed.push(format!(
+                    "{speed_kmh} km/h car {}: pitched or rolled {:.1}°, finite {}",
+                    k + 1,
+                    r.max_roll_pitch_deg,
+                    r.finite
+                ));
+            }
+        }
+    }
+    assert!(missed.is_empty(), "{}", missed.join("\n"));
+}
+
 /// Two identical cars head-on at 100 km/h each stay on their wheels: no car
 /// pitches or rolls past 45° (as no car does into the rigid wall at
 /// 10-300 km/h). Fails today on the Cordo WRC (one car 178.9°, the other
-/// 38.2°) and the Fox WRC (52.3°); the default car keeps 1.2°. Both noses
+/// 38.2°) and the Fox WRC (59.4° and 42.0°); the default car keeps 1.2°. Both noses
 /// rise together and both cars are lifted (the Cordo's centres of mass to
 /// 1.3-1.8 m), which the stale-hull contact this replaced did not do at
 /// this speed (4-28°), though it did at 150-200 km/h. Measured per tick
@@ -498,7 +530,7 @@ fn identical_cars_head_on_crush_alike_and_stop_as_against_a_wall() {
 /// car down by 0.9 kN·s a tick. The default car, whose centre of mass is
 /// near where the fronts meet, gets under 0.8 kN·m·s.
 #[test]
-#[ignore = "issue 7 open: head-on at 100 km/h each the Cordo WRC pitches over (one car 178.9°, the other 38.2°) and the Fox WRC to 52.3° (the default car 1.2°); the stale-hull contact kept 4-28° at this speed"]
+#[ignore = "issue 7 open: head-on at 100 km/h each the Cordo WRC pitches over (one car 178.9°, the other 38.2°) and the Fox WRC to 59.4° (the default car 1.2°): their fronts meet about 0.2 m above their low centres of mass; the stale-hull contact kept 4-28° at this speed"]
 fn head_on_at_100_kmh_the_cars_stay_on_their_wheels() {
     let mut missed = Vec::new();
     for car in [

@@ -188,6 +188,12 @@ impl Deformable {
         self.spring_back[i]
     }
 
+    /// Whether point `i` is held at its largest deviation (crushed solid):
+    /// within a micrometre of it.
+    pub fn at_clamp(&self, i: usize) -> bool {
+        self.pos[i].distance(self.rest[i]) >= self.max_deviation[i] - 1e-6
+    }
+
     /// Overrides the largest deviation of point `i` (metres, clamped to
     /// 0..=3.9 so the quantised state stays in range).
     pub fn set_max_deviation(&mut self, i: usize, metres: f32) {

@@ -420,13 +420,19 @@ fn pair_inv_mass(motion: &Motion, other: Option<Motion>, dir: Vec3, at: Vec3) ->
 /// Fox WRC past 90°.
 const BOTTOMING_PASSES: usize = 8;
 
-/// After the deviation clamp: a point still inside a target by more than the
-/// slop is crushed solid, so the body itself must stop there. The body is
-/// moved out by the depths (a position correction, which adds no velocity:
-/// a deep penetration cannot launch the car) and its approach velocity at
-/// the points is removed with rigid impulses, each point's accumulated
-/// impulse never pulling, both over [`BOTTOMING_PASSES`] passes so the
-/// points share the stop.
+/// After the deviation clamp: a point held at its largest deviation and
+/// still inside a target by more than the slop is crushed solid, so the
+/// body itself must stop there (a point inside that is not at its limit is
+/// the structure's business: inside another car's convex shape, which spans
+/// that car's chin and dents, many are, and stopping them rigidly threw
+/// cars over). The body is moved out by the depths (a position correction,
+/// which adds no velocity: a deep penetration cannot launch the car) and its
+/// approach velocity at the points is removed with rigid impulses, each
+/// point's accumulated impulse never pulling, both over
+/// [`BOTTOMING_PASSES`] passes so the points share the stop. Against
+/// another car both bodies give way: the stop is of their relative approach,
+/// shared by their inverse masses (what the other car owes goes to
+/// `reactions`).
 pub(super) fn resolve_bottoming(
     deform: &Deformable,
     motion: &mut Motion,
@@ -437,6 +443,9 @@ pub(super) fn resolve_bottoming(
     // crushed solid.
     let mut hits: Vec<(usize, usize, Vec3)> = Vec::new();
     for i in 0..deform.len() {
+        if !deform.at_clamp(i) {
+            continue;
+        }
         let world = motion.to_world(deform.positions()[i]);
         for (k, t) in targets.iter().enumerate() {
             if let Some((n, _)) = bottomed(t, world) {
@@ -447,26 +456,35 @@ pub(super) fn resolve_bottoming(
     if hits.is_empty() {
         return;
     }
+    // Another car gives way too: its motion (a copy; what it owes goes to
+    // `reactions`) takes its share of every correction, so the stop is of
+    // the two cars' approach, not of this car's own velocity against a
+    // car held still (which, at 150 km/h each, threw a car 10 m/s
+    // upwards off one point crushed solid on a sloping edge).
+    let mut others: Vec<Option<Motion>> = targets.iter().map(|t| t.car.map(|(_, m)| m)).collect();
     for _ in 0..BOTTOMING_PASSES {
         for &(i, k, _) in &hits {
             let world = motion.to_world(deform.positions()[i]);
             if let Some((n, depth)) = bottomed(targets[k], world) {
-                let w = motion.inv_effective_mass(n, world);
+                let w = pair_inv_mass(motion, others[k], n, world);
                 motion.apply_displacement(n * ((depth - SLOP_M) / w), world);
             }
         }
     }
     let mut total = vec![0.0f32; hits.len()];
     for _ in 0..BOTTOMING_PASSES {
-        for (&(i, _, n), acc) in hits.iter().zip(total.iter_mut()) {
+        for (&(i, k, n), acc) in hits.iter().zip(total.iter_mut()) {
             let world = motion.to_world(deform.positions()[i]);
-            let vn = motion.velocity_at(world).dot(n);
-            let w = motion.inv_effective_mass(n, world);
+            let vn = relative_velocity(motion, others[k], world).dot(n);
+            let w = pair_inv_mass(motion, others[k], n, world);
             let next = (*acc - vn / w).max(0.0);
             let dj = next - *acc;
             *acc = next;
             if dj != 0.0 {
                 motion.apply_impulse(n * dj, world);
+                if let Some(o) = &mut others[k] {
+                    o.apply_impulse(-n * dj, world);
+                }
             }
         }
     }
@@ -515,7 +533,7 @@ mod tests {
         const DEPTH: f32 = 0.15;
         let cfg = CrashConfig::default();
         let model = crash_model(&default_car(), &cfg).unwrap();
-        let deform =
+        let mut deform =
             Deformable::new(&model.control, &model.materials, &model.table, &cfg.sim).unwrap();
         let front = deform.positions()[..deform.len()]
             .iter()
@@ -543,6 +561,10 @@ mod tests {
             .filter(|&i| deform.positions()[i].x > front - DEPTH + SLOP_M)
             .collect();
         assert!(inside.len() >= 3, "{} points in the wall", inside.len());
+        // Crushed solid: held at their (here zero) largest deviation.
+        for &i in &inside {
+            deform.set_max_deviation(i, 0.0);
+        }
         resolve_bottoming(&deform, &mut motion, &[&target], &mut Vec::new());
         for &i in &inside {
             let v = motion.velocity_at(motion.to_world(deform.positions()[i])).x;
