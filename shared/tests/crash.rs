@@ -25,7 +25,7 @@ use std::sync::Arc;
 use crumple_shared::rng::SplitMix64;
 use crumple_shared::scenario::{
     crash_model, run_car_car, run_crash, run_crash_of, run_rebound, run_rollover, run_wall_slide,
-    CrashConfig, CrashReport,
+    CarCarReport, CrashConfig, CrashReport,
 };
 
 /// One row of the checked-in target table: residual crush bands (m) at the
@@ -500,18 +500,29 @@ fn default_cars_head_on_stay_on_their_wheels_up_to_300_kmh() {
             ..CrashConfig::default()
         };
         let cc = run_car_car(&car.mesh, &cfg).unwrap();
-        for (k, r) in cc.cars.iter().enumerate() {
-            if r.max_roll_pitch_deg.is_nan() || r.max_roll_pitch_deg >= 45.0 || !r.finite {
-                missed.push(format!(
-                    "{speed_kmh} km/h car {}: pitched or rolled {:.1}°, finite {}",
-                    k + 1,
-                    r.max_roll_pitch_deg,
-                    r.finite
-                ));
-            }
-        }
+        missed.extend(tipped_over(&format!("{speed_kmh} km/h"), &cc));
     }
     assert!(missed.is_empty(), "{}", missed.join("\n"));
+}
+
+/// The cars of a head-on crash (`label` says which) that pitched or rolled
+/// past 45° or did not stay finite; prints every car's largest pitch or
+/// roll (`cargo test -- --nocapture` shows the figures the docs quote).
+fn tipped_over(label: &str, cc: &CarCarReport) -> Vec<String> {
+    let mut out = Vec::new();
+    for (k, r) in cc.cars.iter().enumerate() {
+        let line = format!(
+            "{label} car {}: pitched or rolled {:.1}°, finite {}",
+            k + 1,
+            r.max_roll_pitch_deg,
+            r.finite
+        );
+        println!("{line}");
+        if r.max_roll_pitch_deg.is_nan() || r.max_roll_pitch_deg >= 45.0 || !r.finite {
+            out.push(line);
+        }
+    }
+    out
 }
 
 /// Two identical cars head-on at 100 km/h each stay on their wheels: no car
@@ -544,16 +555,7 @@ fn head_on_at_100_kmh_the_cars_stay_on_their_wheels() {
             ..CrashConfig::default()
         };
         let cc = run_car_car(&car.mesh, &cfg).unwrap();
-        for (k, r) in cc.cars.iter().enumerate() {
-            if r.max_roll_pitch_deg.is_nan() || r.max_roll_pitch_deg >= 45.0 {
-                missed.push(format!(
-                    "{} car {}: pitched or rolled {:.1}°",
-                    car.name,
-                    k + 1,
-                    r.max_roll_pitch_deg
-                ));
-            }
-        }
+        missed.extend(tipped_over(&car.name, &cc));
     }
     assert!(missed.is_empty(), "{}", missed.join("\n"));
 }
@@ -578,6 +580,10 @@ fn car_car_matches_the_wall_at_every_level_of_detail() {
             };
             let cc = run_car_car(&car.mesh, &cfg).unwrap();
             let ratio = cc.car_car_to_wall_crush_ratio;
+            println!(
+                "{} at N = {n}: car-car/wall crush ratio {ratio:.3}",
+                car.name
+            );
             if !(0.8..1.2).contains(&ratio) {
                 missed.push(format!(
                     "{} at N = {n}: car-car crush {:.3}/{:.3} m, wall {:.3} m, ratio {ratio:.3}",

@@ -72,11 +72,16 @@ fn a_parked_car_sleeps_and_a_crash_wakes_and_dents_it() {
             .fold(0.0f32, f32::max)
     };
     // Both structures give where they meet: the struck side dents for good
-    // (3.8 cm), and the striking nose more (16.0 cm), its shell (the
+    // (3.8 cm), and the striking nose more (16.1 cm), its shell (the
     // crumple zone between the bumper and the rigid inner layer) being
     // about twice as deep as the side's. Met only by its own points, the
     // flat side took none of the striker's nose, which lies between them,
     // and kept 0.4 mm.
+    println!(
+        "struck side dent {:.3} m, striking nose dent {:.3} m",
+        dent(parked),
+        dent(bullet)
+    );
     assert!(dent(parked) > 0.02, "struck car dent {} m", dent(parked));
     assert!(
         dent(bullet) > dent(parked),

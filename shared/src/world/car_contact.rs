@@ -37,10 +37,12 @@
 //! shape).
 
 use glam::Vec3;
-use parry3d::math::Pose;
 use parry3d::shape::{ConvexPolyhedron, SharedShape};
 
-use super::contact::{friction_impulse, structure_impulse, surface_point, ContactSample, FRICTION};
+use super::contact::{
+    friction_hold, friction_impulse, mixed_inv_mass, structure_impulse, surface_point,
+    ContactSample,
+};
 use super::motion::Motion;
 use crate::solver::Deformable;
 
@@ -81,9 +83,8 @@ const NEAR_MARGIN_M: f32 = 0.25;
 /// longer convex, triangulation is still met as the points' convex hull),
 /// or the points' hull if parry refuses that mesh.
 pub(super) fn live_shape(deform: &Deformable, triangles: &[[u32; 3]]) -> Option<SharedShape> {
-    let points = deform.positions().to_vec();
-    ConvexPolyhedron::from_convex_mesh(points.clone(), triangles)
-        .or_else(|| ConvexPolyhedron::from_convex_hull(&points))
+    ConvexPolyhedron::from_convex_mesh(deform.positions().to_vec(), triangles)
+        .or_else(|| ConvexPolyhedron::from_convex_hull(deform.positions()))
         .map(SharedShape::new)
 }
 
@@ -115,11 +116,6 @@ pub(super) fn resolve_pair<'a>(
     push_bodies(&mut a, &mut b, [&solved[0], &solved[1]], [hit_a, hit_b], h)
 }
 
-/// The world pose of a body.
-fn pose(m: &Motion) -> Pose {
-    Pose::from_parts(m.pos, m.rot)
-}
-
 /// `src`'s samples against `dst`'s current surface: each sample inside, and
 /// `dst`'s triangle under it, moved apart by the overlap (shared by inverse
 /// mass) and held back by friction.
@@ -130,7 +126,7 @@ fn one_way(
     hit_dst: &mut [Option<Vec3>],
     near: &mut Vec<u32>,
 ) {
-    let (now, then) = (pose(dst.motion), pose(&dst.start));
+    let (now, then) = (dst.motion.pose(), dst.start.pose());
     // `src`'s box in `dst`'s frame, and the triangles of `dst` near where
     // it overlaps `dst`'s own box: every sample inside lies in both, and
     // leaves `dst` within `NEAR_MARGIN_M` of their overlap.
@@ -197,31 +193,19 @@ fn one_way(
         }) else {
             continue;
         };
-        let slip = (a1 - a0) - n * (a1 - a0).dot(n);
-        let slip_len = slip.length();
-        let hold = if slip_len > 0.0 {
-            -slip * ((FRICTION * depth).min(slip_len) / slip_len)
-        } else {
-            Vec3::ZERO
-        };
         // The whole correction, in `dst`'s frame, moving the sample out.
-        let delta = n * depth + hold;
-        let w_src: f32 = (sample.0.iter())
-            .map(|&(i, b)| b * b / src.deform.mass(i as usize))
-            .sum();
+        let delta = n * depth + friction_hold(a1 - a0, n, depth);
+        let w_src = mixed_inv_mass(src.deform, sample.points());
         let corners = tri.map(|i| i as usize);
-        let w_dst: f32 = (corners.iter().zip(bary))
-            .map(|(&j, b)| b * b / dst.deform.mass(j))
-            .sum();
+        let w_dst = mixed_inv_mass(dst.deform, corners.into_iter().zip(bary));
         if w_src <= 0.0 || w_dst <= 0.0 {
             continue;
         }
         let share = w_src / (w_src + w_dst);
         let away = dst.motion.rot * n;
         let d_src = to_src * (delta * share);
-        for &(i, b) in &sample.0 {
+        for (i, b) in sample.points() {
             if b > 0.0 {
-                let i = i as usize;
                 let p = src.deform.positions()[i] + d_src * (b / src.deform.mass(i) / w_src);
                 src.deform.set_position(i, p);
                 hit_src[i] = Some(away);

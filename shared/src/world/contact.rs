@@ -99,6 +99,11 @@ impl ContactSample {
 }
 
 impl ContactSample {
+    /// Its points and their barycentric weights.
+    pub(super) fn points(&self) -> impl Iterator<Item = (usize, f32)> + '_ {
+        self.0.iter().map(|&(i, b)| (i as usize, b))
+    }
+
     /// Where the sample is now, or was at the substep's start (`prev`), in
     /// the car frame.
     pub(super) fn at(&self, deform: &Deformable, prev: bool) -> Vec3 {
@@ -111,6 +116,26 @@ impl ContactSample {
             } * b
         })
     }
+}
+
+/// Friction's share of a contact correction: the slip of a sample that
+/// moved `path` (in the target's frame) along the surface of outward normal
+/// `n`, taken back as far as μ times the normal correction `depth` allows.
+pub(super) fn friction_hold(path: Vec3, n: Vec3, depth: f32) -> Vec3 {
+    let slip = path - n * path.dot(n);
+    let slip_len = slip.length();
+    if slip_len > 0.0 {
+        -slip * ((FRICTION * depth).min(slip_len) / slip_len)
+    } else {
+        Vec3::ZERO
+    }
+}
+
+/// The inverse mass of a point mixed from `deform`'s points with
+/// barycentric weights (`Σ b²/m`), by which XPBD shares a correction of the
+/// mix among them.
+pub(super) fn mixed_inv_mass(deform: &Deformable, mix: impl Iterator<Item = (usize, f32)>) -> f32 {
+    mix.map(|(i, b)| b * b / deform.mass(i)).sum()
 }
 
 /// A target's pose in the car's frame.
@@ -282,30 +307,17 @@ pub(super) fn project_points(
                 continue;
             };
             let depth = (surface - a1).dot(n).max(0.0);
-            // Slip along the surface over the substep, in the target's frame:
-            // friction takes back as much of it as μ times the push allows.
-            let slip = (a1 - a0) - n * (a1 - a0).dot(n);
-            let slip_len = slip.length();
-            let hold = if slip_len > 0.0 {
-                -slip * ((FRICTION * depth).min(slip_len) / slip_len)
-            } else {
-                Vec3::ZERO
-            };
+            let hold = friction_hold(a1 - a0, n, depth);
             let delta = now.rotation * (n * depth + hold);
-            let denom: f32 = sample
-                .0
-                .iter()
-                .map(|&(i, b)| b * b / deform.mass(i as usize))
-                .sum();
+            let denom = mixed_inv_mass(deform, sample.points());
             if denom <= 0.0 {
                 continue;
             }
             let normal = now.rotation * n;
-            for &(i, b) in &sample.0 {
+            for (i, b) in sample.points() {
                 if b == 0.0 {
                     continue;
                 }
-                let i = i as usize;
                 let share = b / deform.mass(i) / denom;
                 let p = deform.positions()[i] + delta * share;
                 deform.set_position(i, p);

@@ -3,6 +3,7 @@
 //! decelerate the car as its structure crushes.
 
 use glam::{Quat, Vec3};
+use parry3d::math::Pose;
 
 /// Rigid state of one car during a tick's substeps (centre of mass at the
 /// body origin).
@@ -22,6 +23,11 @@ impl Motion {
     pub(super) fn advance(&mut self, h: f32) {
         self.pos += self.lin * h;
         self.rot = (Quat::from_scaled_axis(self.ang * h) * self.rot).normalize();
+    }
+
+    /// The body's world pose.
+    pub(super) fn pose(self) -> Pose {
+        Pose::from_parts(self.pos, self.rot)
     }
 
     /// A car-frame point in world coordinates.

@@ -505,10 +505,10 @@ impl World {
                 // the velocities as they ended; phase 6 places the pose
                 // again once the wheels have acted.
                 let rb = &mut self.physics.bodies[car.body];
-                rb.set_position(Pose::from_parts(m.pos, m.rot), true);
+                rb.set_position(m.pose(), true);
                 rb.set_linvel(m.lin, true);
                 rb.set_angvel(m.ang, true);
-                car.handed_back = Some(Pose::from_parts(m.pos, m.rot));
+                car.handed_back = Some(m.pose());
             }
             debug_assert!(!island.is_empty());
         }
@@ -682,12 +682,12 @@ impl IslandCtx<'_> {
                     .collect();
                 let cars_as_targets: Vec<Target<'_>> = (live.iter())
                     .map(|(kj, shape)| {
-                        let pose = Pose::from_parts(motions[*kj].pos, motions[*kj].rot);
+                        let pose = motions[*kj].pose();
                         let aabb = shape.compute_aabb(&pose);
                         Target {
                             shape: shape.as_ref(),
                             pose,
-                            prev_pose: Pose::from_parts(starts[*kj].pos, starts[*kj].rot),
+                            prev_pose: starts[*kj].pose(),
                             min: aabb.mins,
                             max: aabb.maxs,
                             car: Some((*kj, motions[*kj])),
